@@ -1,0 +1,58 @@
+"""sacfae.envs — the batched forest simulator: scenes, the Warp depth camera, drone dynamics, the
+TorchRL environment and a Gymnasium adapter.
+
+Design (one concern per file; data flows top to bottom)::
+
+    forest.py      seeded, vectorised forest generator -> padded geom tensors (N, G, ...)
+    mjcf.py        geom tensors <-> MJCF text (write a forest for MuJoCo's viewer)
+    scene.py       Scene: the static geometry of N envs on one torch device, built from MuJoCo
+                   (MjModel / MJCF string / path, one for all or one per env) or from forest.py;
+                   owns the Warp acceleration structures; clearance(points) for crash checks
+    render.py      Warp kernels (module level, # In: / # Out:) + one launcher per output:
+                   z-depth ray casting, clearance; shared ray maths in @wp.func
+    camera.py      DepthCamera: intrinsics (SPEC §2), mounting, poses (N,3)+(N,4 wxyz) ->
+                   depth (N,H,W) float32 metres; preallocated buffers, CUDA-graph capture
+    noise.py       sensor noise models (Gaussian per paper §4.1, range-proportional, dropout)
+    dynamics.py    first-order body-velocity / yaw-rate tracking with acceleration limits
+    rewards.py     pure functions: the named reward terms of paper eq. (1)-(3)
+    navigation.py  ForestNavEnv (TorchRL EnvBase, batch [N]); frame stacking and 10/20 Hz timing
+    gym_adapter.py Gymnasium single and vector adapters; "sacfae/ForestNav-v0"
+
+Scene geometry contract (what scene.py, forest.py, mjcf.py and render.py share):
+    geom_type  (N, G) int32    MuJoCo ``mjtGeom`` codes; ``GEOM_NONE`` (-1) marks padding/disabled
+    geom_pos   (N, G, 3) f32   world position of each geom (MuJoCo ``geom_xpos``)
+    geom_rot   (N, G, 3, 3)    world-from-geom rotation (MuJoCo ``geom_xmat`` reshaped)
+    geom_size  (N, G, 3) f32   MuJoCo ``geom_size`` semantics per type
+    triangles                  meshes and height fields, tessellated to world-frame triangles,
+                               one Warp mesh (grouped by env) for the whole batch
+
+Heavy names are imported lazily so that ``import sacfae.envs`` (and Gymnasium's plugin
+discovery) stays cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "Scene": ".scene",
+    "GEOM_NONE": ".scene",
+    "UnsupportedGeomError": ".scene",
+    "DepthCamera": ".camera",
+    "GaussianNoise": ".noise",
+    "NoiseConfig": ".noise",
+    "generate_forest": ".forest",
+    "ForestConfig": ".forest",
+    "DENSITIES": ".forest",
+    "ForestNavEnv": ".navigation",
+    "NavConfig": ".navigation",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        module = importlib.import_module(_LAZY[name], __name__)
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
