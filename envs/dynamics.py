@@ -1,0 +1,197 @@
+"""Drone dynamics: body-frame velocity / yaw-rate commands tracked by a first-order response with
+acceleration limits (SPEC §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
+
+Pure torch functions over a small state dataclass, batched over N envs on any device. The
+defaults of every parameter live in :class:`sacfae.envs.NavConfig` (one place); the functions here
+take a :class:`DynamicsParams` without defaults.
+
+Model (per env, world frame z up, body frame FLU, level body with yaw only)::
+
+    u        = action_to_command(a)                     a in [-1, 1]^4 -> (vx, vy, vz, yaw_rate)
+    u_k      = u delayed by ``latency_steps`` control steps (0 = applied at once)
+    v_cmd    = R_z(yaw) [vx, vy, vz]                    body command -> world frame
+    a_des    = (v_cmd - v) (1 - exp(-dt / tau)) / dt    exact first-order step per axis
+    a        = a_des, horizontal norm <= max_acc_xy, |a_z| <= max_acc_z
+    v'       = v + a dt;  p' = p + (v + v') dt / 2       (trapezoid: exact for constant a)
+    r'       = r + clamp((r_cmd - r)(1 - exp(-dt / tau_yaw)) / dt, ±max_yaw_acc) dt
+    yaw'     = wrap(yaw + (r + r') dt / 2)
+
+Using ``1 - exp(-dt/tau)`` instead of ``dt/tau`` makes the unconstrained response the exact
+sampled first-order lag for any ``tau`` (stable even for ``tau < dt``).
+
+The reported acceleration is the kinematic acceleration (what AirSim's
+``kinematics.linear_acceleration`` reports), not an IMU specific force; gravity is not added.
+Realism ladder (off by default): ``latency_steps`` delays commands, and
+:func:`attitude_quat` with ``tilt=True`` tilts the body (and the camera mounted on it) the way a
+quadrotor must tilt its thrust vector to produce the horizontal acceleration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import torch
+
+from .geometry import matrix_to_quat, yaw_quat
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class DynamicsParams:
+    """Parameters of :func:`step_dynamics` and :func:`action_to_command` (see NavConfig for meaning
+    and defaults)."""
+
+    dt: float
+    action_scale: float
+    vx_range: tuple[float, float]
+    vy_max: float
+    vz_max: float
+    yaw_rate_max: float
+    tau_xy: float
+    tau_z: float
+    tau_yaw: float
+    max_acc_xy: float
+    max_acc_z: float
+    max_yaw_acc: float
+    latency_steps: int
+
+    def __post_init__(self):
+        for name in ("dt", "action_scale", "vy_max", "vz_max", "yaw_rate_max", "tau_xy", "tau_z",
+                     "tau_yaw", "max_acc_xy", "max_acc_z", "max_yaw_acc"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"dynamics parameter {name} must be a finite number > 0, got {value!r}")
+        lo, hi = self.vx_range
+        if not lo < hi:
+            raise ValueError(f"vx_range must be (low, high) with low < high, got {self.vx_range!r}")
+        if not (isinstance(self.latency_steps, int) and self.latency_steps >= 0):
+            raise ValueError(f"latency_steps must be an int >= 0, got {self.latency_steps!r}")
+
+
+@dataclass
+class DroneState:
+    """Batched kinematic state of N drones (all tensors on one device, float32).
+
+    pos (N,3) world position [m]; vel (N,3) world velocity [m/s]; acc (N,3) world kinematic
+    acceleration of the last step [m/s²]; yaw (N,) heading [rad] in (-pi, pi]; yaw_rate (N,)
+    [rad/s]; cmd_queue (N, latency_steps, 4) commands waiting to be applied (oldest first).
+    """
+
+    pos: torch.Tensor
+    vel: torch.Tensor
+    acc: torch.Tensor
+    yaw: torch.Tensor
+    yaw_rate: torch.Tensor
+    cmd_queue: torch.Tensor
+
+    @classmethod
+    def at_rest(cls, pos: torch.Tensor, yaw: torch.Tensor, latency_steps: int) -> "DroneState":
+        """Hovering drones at ``pos (N,3)`` with heading ``yaw (N,)`` and an empty (zero) queue."""
+        n = pos.shape[0]
+        zeros3 = torch.zeros_like(pos)
+        return cls(pos=pos.clone(), vel=zeros3.clone(), acc=zeros3.clone(), yaw=yaw.clone(),
+                   yaw_rate=torch.zeros_like(yaw),
+                   cmd_queue=pos.new_zeros((n, latency_steps, 4)))
+
+    def where(self, mask: torch.Tensor, other: "DroneState") -> "DroneState":
+        """Per-env select: ``other`` where ``mask (N,)`` is True, else ``self`` (no Python loops)."""
+        out = {}
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            m = mask.reshape(mask.shape + (1,) * (a.dim() - 1))
+            out[f.name] = torch.where(m, b, a)
+        return DroneState(**out)
+
+
+def action_to_command(action: torch.Tensor, params: DynamicsParams) -> torch.Tensor:
+    """Map actions ``a (N,4) in [-1,1]`` to body commands ``(vx, vy, vz, yaw_rate)`` (paper §3.2.2).
+
+    vx is the affine map of [-1, 1] onto ``k * vx_range`` (k·3·[-0.2, 1.0] = [-0.6, 3.0] m/s for
+    k = 1), vy and vz are ``a * k * 2`` m/s, yaw_rate is ``a * k * 1.6`` rad/s.
+    """
+    k = params.action_scale
+    lo, hi = params.vx_range
+    vx = k * (lo + 0.5 * (action[..., 0] + 1.0) * (hi - lo))
+    vy = k * params.vy_max * action[..., 1]
+    vz = k * params.vz_max * action[..., 2]
+    yaw_rate = k * params.yaw_rate_max * action[..., 3]
+    return torch.stack([vx, vy, vz, yaw_rate], dim=-1)
+
+
+def body_to_world(yaw: torch.Tensor, v_body: torch.Tensor) -> torch.Tensor:
+    """Rotate ``v_body (N,3)`` by the heading ``yaw (N,)`` about world z."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    x, y, z = v_body.unbind(-1)
+    return torch.stack([c * x - s * y, s * x + c * y, z], dim=-1)
+
+
+def world_to_body(yaw: torch.Tensor, v_world: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`body_to_world`: world vectors into the (level) body frame."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    x, y, z = v_world.unbind(-1)
+    return torch.stack([c * x + s * y, -s * x + c * y, z], dim=-1)
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Wrap angles to (-pi, pi]."""
+    return torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi
+
+
+def _first_order_gain(tau: float, dt: float) -> float:
+    # Fraction of the error a first-order lag removes in one step of length dt, divided by dt so
+    # that it reads as an acceleration gain.
+    return (1.0 - math.exp(-dt / tau)) / dt
+
+
+def step_dynamics(state: DroneState, command: torch.Tensor, params: DynamicsParams) -> DroneState:
+    """Advance ``state`` by one control step of ``params.dt`` under body ``command (N,4)``.
+
+    See the module docstring for the model. Returns a new :class:`DroneState`; ``state`` is not
+    modified.
+    """
+    if params.latency_steps > 0:
+        queue = torch.cat([state.cmd_queue, command[:, None, :]], dim=1)
+        applied, queue = queue[:, 0], queue[:, 1:]
+    else:
+        applied, queue = command, state.cmd_queue
+    dt = params.dt
+
+    v_cmd = body_to_world(state.yaw, applied[:, :3])
+    err = v_cmd - state.vel
+    acc_xy = err[:, :2] * _first_order_gain(params.tau_xy, dt)
+    acc_z = err[:, 2:] * _first_order_gain(params.tau_z, dt)
+    norm_xy = acc_xy.norm(dim=-1, keepdim=True)
+    acc_xy = acc_xy * (params.max_acc_xy / norm_xy.clamp_min(1e-9)).clamp(max=1.0)
+    acc_z = acc_z.clamp(-params.max_acc_z, params.max_acc_z)
+    acc = torch.cat([acc_xy, acc_z], dim=-1)
+    vel = state.vel + acc * dt
+    pos = state.pos + 0.5 * (state.vel + vel) * dt
+
+    yaw_acc = ((applied[:, 3] - state.yaw_rate) * _first_order_gain(params.tau_yaw, dt)).clamp(
+        -params.max_yaw_acc, params.max_yaw_acc
+    )
+    yaw_rate = state.yaw_rate + yaw_acc * dt
+    yaw = wrap_angle(state.yaw + 0.5 * (state.yaw_rate + yaw_rate) * dt)
+    return DroneState(pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, cmd_queue=queue)
+
+
+def attitude_quat(state: DroneState, tilt: bool) -> torch.Tensor:
+    """Body attitude ``(N,4)`` wxyz: yaw only (level body) by default.
+
+    With ``tilt=True`` the body z axis is aligned with the thrust direction ``acc + g e_z`` a
+    quadrotor needs for the current acceleration (differential flatness, Mellinger & Kumar 2011)
+    while keeping the heading ``yaw``: accelerating forward pitches the nose (and camera) down.
+    """
+    if not tilt:
+        return yaw_quat(state.yaw)
+    thrust = state.acc.clone()
+    thrust[:, 2] += GRAVITY
+    # A free fall (thrust ~ 0) has no defined attitude; keep the body level then.
+    z_b = thrust / thrust.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    heading = torch.stack([torch.cos(state.yaw), torch.sin(state.yaw), torch.zeros_like(state.yaw)], -1)
+    y_b = torch.linalg.cross(z_b, heading, dim=-1)
+    y_b = y_b / y_b.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    x_b = torch.linalg.cross(y_b, z_b, dim=-1)
+    return matrix_to_quat(torch.stack([x_b, y_b, z_b], dim=-1))
