@@ -1,0 +1,197 @@
+"""envs/forest.py: determinism, density, keep-out discs, extent, sizes, batched regeneration."""
+
+import math
+
+import mujoco
+import pytest
+import torch
+
+from sacfae.envs.forest import (
+    DENSITIES,
+    OBSTACLE_KINDS,
+    ForestConfig,
+    forest_geom_count,
+    forest_layout,
+    forest_obstacle_count,
+    forest_obstacle_counts,
+    generate_forest,
+)
+from sacfae.envs.geometry import GEOM_NONE
+
+PLANE, SPHERE, CAPSULE, ELLIPSOID, CYLINDER, BOX = (
+    int(getattr(mujoco.mjtGeom, f"mjGEOM_{n}")) for n in ("PLANE", "SPHERE", "CAPSULE", "ELLIPSOID", "CYLINDER", "BOX"))
+KEYS = ("geom_type", "geom_pos", "geom_rot", "geom_size", "geom_rgba")
+
+
+def _forest(num_envs=4, seed=0, **kwargs):
+    goal_xy = kwargs.pop("goal_xy", None)
+    config = ForestConfig(**kwargs)
+    return config, generate_forest(num_envs, config, torch.Generator().manual_seed(seed), goal_xy=goal_xy)
+
+
+def _footprint(forest):
+    """Horizontal bounding radius of each geom about its centre, from type and size alone."""
+    t, s, rot = forest["geom_type"], forest["geom_size"], forest["geom_rot"]
+    r = torch.zeros(t.shape)
+    r = torch.where(t == CYLINDER, s[..., 0], r)
+    r = torch.where(t == SPHERE, s[..., 0], r)
+    r = torch.where(t == ELLIPSOID, s.amax(-1), r)
+    r = torch.where(t == BOX, s.norm(dim=-1), r)
+    # Capsule: segment half-length along the geom's z axis, projected on the ground, plus radius.
+    axis_xy = rot[..., :2, 2].norm(dim=-1)
+    r = torch.where(t == CAPSULE, s[..., 1] * axis_xy + s[..., 0], r)
+    return r
+
+
+def test_same_seed_same_forest_different_seed_different_forest():
+    _, a = _forest(seed=7, density="medium", goal_xy=(20.0, 0.0))
+    _, b = _forest(seed=7, density="medium", goal_xy=(20.0, 0.0))
+    _, c = _forest(seed=8, density="medium", goal_xy=(20.0, 0.0))
+    for key in KEYS:
+        assert torch.equal(a[key], b[key]), key
+    assert not torch.equal(a["geom_pos"], c["geom_pos"])
+    # Envs of one batch are independent draws, not copies.
+    assert not torch.equal(a["geom_pos"][0], a["geom_pos"][1])
+
+
+def test_shapes_dtypes_and_fixed_geom_count():
+    config, forest = _forest(num_envs=3, density="complex")
+    g = forest_geom_count(config)
+    assert forest["geom_type"].shape == (3, g) and forest["geom_type"].dtype == torch.int32
+    assert forest["geom_pos"].shape == (3, g, 3) and forest["geom_rot"].shape == (3, g, 3, 3)
+    assert forest["geom_size"].shape == (3, g, 3) and forest["geom_rgba"].shape == (3, g, 4)
+    assert all(forest[k].dtype == torch.float32 for k in KEYS[1:])
+    # Regenerating a subset of k envs: same G, written in place with no loop over envs.
+    _, regen = _forest(num_envs=2, seed=1, density="complex")
+    idx = torch.tensor([0, 2])
+    for key in KEYS:
+        forest[key][idx] = regen[key]
+    assert torch.equal(forest["geom_pos"][2], regen["geom_pos"][1])
+    # G does not depend on the number of envs or on home/goal.
+    goal = torch.tensor([[20.0, 0.0], [0.0, -20.0]])
+    _, with_goal = _forest(num_envs=2, density="complex", goal_xy=goal)
+    assert with_goal["geom_type"].shape[1] == g
+
+
+@pytest.mark.parametrize("name", sorted(DENSITIES))
+def test_density_sets_the_obstacle_count(name):
+    config, forest = _forest(num_envs=8, density=name, goal_xy=(0.0, 20.0))
+    area = (2 * config.half_extent) ** 2
+    nominal = forest_obstacle_count(config)
+    assert nominal == round(DENSITIES[name] * area)
+    layout = forest_layout(config)
+    # One obstacle = one trunk (canopy is part of the tree), bush, rock or log.
+    obstacle_slots = [layout[p] for p in ("trunk", "bush", "rock", "log")]
+    enabled = sum((forest["geom_type"][:, s] != GEOM_NONE).sum(1) for s in obstacle_slots)
+    # Only obstacles near home/goal that failed every redraw are disabled: a few percent at most.
+    assert (enabled <= nominal).all()
+    assert (enabled >= math.floor(0.97 * nominal)).all(), (enabled, nominal)
+    counts = forest_obstacle_counts(config)
+    assert sum(counts.values()) == nominal
+    for kind in OBSTACLE_KINDS:
+        assert abs(counts[kind] - config.kind_fractions[kind] * nominal) <= 1
+
+
+def test_float_density_and_zero_density():
+    config, forest = _forest(num_envs=2, density=0.02, half_extent=10.0)
+    assert forest_obstacle_count(config) == 8
+    config, forest = _forest(num_envs=2, density=0.0)
+    assert forest_geom_count(config) == 1  # ground plane only
+    assert forest["geom_type"][:, 0].eq(PLANE).all()
+
+
+def test_keep_out_discs_respected_around_home_and_goal():
+    goal = torch.tensor([[20.0, 0.0], [-14.1, 14.1], [0.0, -20.0], [3.0, 19.7]])
+    home = torch.tensor([[0.0, 0.0], [1.0, -1.0], [0.0, 0.0], [-2.0, 0.5]])
+    config = ForestConfig(density="complex", keep_out_radius=3.0)
+    forest = generate_forest(4, config, torch.Generator().manual_seed(3), home_xy=home, goal_xy=goal)
+    t = forest["geom_type"]
+    obstacles = (t != GEOM_NONE) & (t != PLANE)
+    reach = _footprint(forest) + config.keep_out_radius
+    xy = forest["geom_pos"][..., :2]
+    for centre in (home, goal):
+        dist = (xy - centre[:, None, :]).norm(dim=-1)
+        assert (dist[obstacles] > reach[obstacles] - 1e-5).all()
+    # Without the goal disc, obstacles do appear near the goal in a dense forest.
+    free = generate_forest(4, config, torch.Generator().manual_seed(3), home_xy=home)
+    dist = (free["geom_pos"][..., :2] - goal[:, None, :]).norm(dim=-1)
+    assert ((dist < config.keep_out_radius) & (free["geom_type"] != GEOM_NONE)
+            & (free["geom_type"] != PLANE)).any()
+
+
+def test_obstacles_inside_extent_with_valid_sizes_and_rotations():
+    config, forest = _forest(num_envs=4, density="complex", goal_xy=(20.0, 0.0))
+    t, pos, size, rot = forest["geom_type"], forest["geom_pos"], forest["geom_size"], forest["geom_rot"]
+    on = (t != GEOM_NONE) & (t != PLANE)
+    assert (pos[..., :2][on].abs() <= config.half_extent).all()
+    # Each type uses its size entries (positive) and leaves the rest at 0.
+    used = {CYLINDER: 2, CAPSULE: 2, ELLIPSOID: 3, BOX: 3}
+    assert set(t[on].unique().tolist()) == set(used)
+    for code, n in used.items():
+        s = size[t == code]
+        assert (s[:, :n] > 0).all() and (s[:, n:] == 0).all()
+    eye = torch.eye(3).expand_as(rot)
+    assert torch.allclose(rot @ rot.transpose(-1, -2), eye, atol=1e-5)
+    assert torch.allclose(torch.linalg.det(rot), torch.ones(t.shape), atol=1e-5)
+    # Disabled slots: zero size.
+    assert (size[t == GEOM_NONE] == 0).all()
+    rgba = forest["geom_rgba"][on]
+    assert ((rgba >= 0) & (rgba <= 1)).all() and (rgba[:, 3] == 1).all()
+
+
+def test_obstacle_kinds_are_shaped_as_documented():
+    config, forest = _forest(num_envs=4, density="complex")
+    layout = forest_layout(config)
+    t, pos, size, rot = forest["geom_type"], forest["geom_pos"], forest["geom_size"], forest["geom_rot"]
+    trunk = layout["trunk"]
+    on = t[:, trunk] == CYLINDER
+    # Trunks stand upright on the ground and rise above the 5 m flight ceiling.
+    assert torch.allclose(pos[:, trunk, 2][on], size[:, trunk, 1][on])
+    assert (2 * size[:, trunk, 1][on] > 5.0).all()
+    assert torch.equal(rot[:, trunk][on], torch.eye(3).expand(int(on.sum()), 3, 3))
+    canopy = layout["canopy"]
+    has = t[:, canopy] == ELLIPSOID
+    assert 0 < has.float().mean() < 1  # canopy is optional
+    assert torch.equal(pos[:, canopy, :2][has], pos[:, trunk, :2][has])
+    assert (pos[:, canopy, 2] - size[:, canopy, 2])[has].min() > 5.0  # canopy bottom above the ceiling
+    # Logs lie horizontally on the ground: capsule axis (local z) has no vertical component.
+    logs = layout["log"]
+    on = t[:, logs] == CAPSULE
+    assert rot[:, logs, 2, 2][on].abs().max() < 1e-6
+    assert torch.allclose(pos[:, logs, 2][on], size[:, logs, 0][on])
+    # Rocks are partly buried: their centres lie within one bounding radius of the ground.
+    rocks = layout["rock"]
+    on = t[:, rocks] != GEOM_NONE
+    assert (pos[:, rocks, 2][on].abs() < size[:, rocks][on].norm(dim=-1)).all()
+    assert (t[:, rocks][on] == BOX).any() and (t[:, rocks][on] == ELLIPSOID).any()
+
+
+def test_device_argument_and_non_cpu_generator_rule():
+    config = ForestConfig(density="simple")
+    cpu = generate_forest(2, config, torch.Generator().manual_seed(0), device="cpu")
+    meta = generate_forest(2, config, torch.Generator().manual_seed(0), device="meta")
+    assert meta["geom_pos"].device.type == "meta" and meta["geom_pos"].shape == cpu["geom_pos"].shape
+    if torch.cuda.is_available():
+        cuda = generate_forest(2, config, torch.Generator().manual_seed(0), device="cuda")
+        for key in KEYS:
+            assert torch.equal(cuda[key].cpu(), cpu[key])
+
+
+def test_bad_inputs_raise_naming_accepted_values():
+    with pytest.raises(ValueError, match=r"'dense'.*complex.*medium.*simple"):
+        ForestConfig(density="dense")
+    with pytest.raises(ValueError, match="density"):
+        ForestConfig(density=-0.1)
+    with pytest.raises(ValueError, match=r"'shrub'.*tree"):
+        ForestConfig(kind_fractions={"tree": 0.5, "shrub": 0.5})
+    with pytest.raises(ValueError, match="sum to 1"):
+        ForestConfig(kind_fractions={"tree": 0.5, "bush": 0.4})
+    with pytest.raises(ValueError, match="trunk_radius"):
+        ForestConfig(trunk_radius=(0.5, 0.1))
+    gen = torch.Generator().manual_seed(0)
+    with pytest.raises(ValueError, match=r"goal_xy.*\(3, 2\)"):
+        generate_forest(3, ForestConfig(), gen, goal_xy=torch.zeros(2, 2))
+    with pytest.raises(ValueError, match="num_envs"):
+        generate_forest(0, ForestConfig(), gen)
+    with pytest.raises(TypeError, match="Generator"):
+        generate_forest(1, ForestConfig(), 0)
