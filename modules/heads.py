@@ -1,0 +1,208 @@
+"""Actor and critic of SAC_FAE (paper §3.3, Fig. 3, Table 1; SPEC §5) as TorchRL modules.
+
+Both heads own a :class:`MeasurementEncoder` (2-layer MLP, state -> 128 features) and read the
+image latent from a key, so the image encoder stays *outside* them: the critic's gradient reaches
+the encoder through the ``latent`` key, the actor reads a detached copy (paper: "we truncated the
+gradients from the actors"), and TorchRL's ``SACLoss(num_qvalue_nets=2)`` can copy the critic into
+twin Q nets without copying the encoder (NOTES_LIBRARIES "Shared encoder in SACLoss").
+
+MLPs: ``depth`` hidden layers of ``hidden`` units with SiLU after each, then a linear output layer
+(TorchRL ``MLP(depth=..., num_cells=...)`` convention). The paper's "4-layer MLP with 1024 units"
+is read as depth=4, hidden=1024; both are arguments.
+
+Actor: the MLP gives (loc, raw log-std) per action dimension; the log-std is squashed into
+``log_std_bounds`` the SAC-AE way, ``log_std = lo + (hi - lo) * (tanh(raw) + 1) / 2`` (smooth, so
+no gradient is lost at a clamp; paper Table 1: [-10, 2]); ``scale = exp(log_std)``. A TanhNormal
+with the action spec's low/high gives ``action = mid + half_range * tanh(u)``, u ~ N(loc, scale).
+Its deterministic action (``ExplorationType.DETERMINISTIC``) is ``mid + half_range * tanh(loc)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict.nn import InteractionType, TensorDictModule
+from torch import nn
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+
+from .measurement import MeasurementEncoder
+
+__all__ = ["ActorNet", "QNet", "make_actor", "make_critic", "action_bounds"]
+
+
+def _positive_int(name, v, who):
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise ValueError(f"{who}: {name} must be a positive int, got {v!r}")
+    return v
+
+
+def action_bounds(action_spec) -> tuple[torch.Tensor, torch.Tensor]:
+    """(low, high) of shape (action_dim,) from a bounded TorchRL action spec.
+
+    A batched env's spec has shape (N, action_dim); its rows must agree (a policy has one set of
+    bounds), and one row is returned so the bounds broadcast against any batch."""
+    space = getattr(action_spec, "space", None)
+    if space is None or not hasattr(space, "low") or not hasattr(space, "high"):
+        raise TypeError(
+            f"make_actor needs a bounded action spec (torchrl.data.Bounded) for TanhNormal's "
+            f"low/high, got {type(action_spec).__name__}"
+        )
+    low, high = space.low, space.high
+    if low.dim() == 0:
+        raise ValueError(f"action spec has no action dimension (shape {tuple(low.shape)})")
+    dim = low.shape[-1]
+    low2, high2 = low.reshape(-1, dim), high.reshape(-1, dim)
+    same_low = torch.equal(low2, low2[:1].expand_as(low2))
+    if not (same_low and torch.equal(high2, high2[:1].expand_as(high2))):
+        raise ValueError(
+            "action spec bounds differ between batch entries; one policy needs one set"
+        )
+    low, high = low2[0].clone(), high2[0].clone()
+    if not bool((high > low).all()):
+        raise ValueError(f"action spec needs high > low everywhere, got low={low}, high={high}")
+    return low, high
+
+
+class ActorNet(nn.Module):
+    """(latent, state) -> (loc, scale) of the pre-tanh Gaussian; see the module docstring."""
+
+    def __init__(
+        self,
+        latent_dim: int,
+        state_dim: int,
+        action_low: torch.Tensor,
+        action_high: torch.Tensor,
+        hidden: int = 1024,
+        depth: int = 4,
+        measurement_dim: int = 128,
+        log_std_bounds: Sequence[float] = (-10.0, 2.0),
+    ):
+        super().__init__()
+        who = "make_actor"
+        _positive_int("latent_dim", latent_dim, who)
+        _positive_int("hidden", hidden, who)
+        _positive_int("depth", depth, who)
+        lo, hi = (float(b) for b in log_std_bounds)
+        if not lo < hi:
+            raise ValueError(
+                f"{who}: log_std_bounds must be (low, high) with low < high, "
+                f"got {log_std_bounds!r}"
+            )
+        self.log_std_min, self.log_std_max = lo, hi
+        self.action_dim = int(action_low.shape[-1])
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim)
+        self.mlp = MLP(
+            in_features=latent_dim + measurement_dim,
+            out_features=2 * self.action_dim,
+            depth=depth,
+            num_cells=hidden,
+            activation_class=nn.SiLU,
+        )
+        # Kept as buffers so that .to(device) moves them and export can read them.
+        self.register_buffer("action_low", action_low.detach().clone().float())
+        self.register_buffer("action_high", action_high.detach().clone().float())
+
+    def forward(
+        self, latent: torch.Tensor, state: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        h = torch.cat([latent, self.measurement(state)], dim=-1)
+        loc, raw = self.mlp(h).chunk(2, dim=-1)
+        span = self.log_std_max - self.log_std_min
+        log_std = self.log_std_min + 0.5 * span * (torch.tanh(raw) + 1.0)
+        return loc, log_std.exp()
+
+    def deterministic_action(self, latent: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """The TanhNormal's deterministic action mid + half_range * tanh(loc) (for deployment)."""
+        loc, _ = self(latent, state)
+        mid = 0.5 * (self.action_high + self.action_low)
+        half = 0.5 * (self.action_high - self.action_low)
+        return mid + half * torch.tanh(loc)
+
+
+class QNet(nn.Module):
+    """(latent, state, action) -> Q (..., 1); see the module docstring."""
+
+    def __init__(
+        self,
+        latent_dim: int,
+        state_dim: int,
+        action_dim: int,
+        hidden: int = 1024,
+        depth: int = 4,
+        measurement_dim: int = 128,
+    ):
+        super().__init__()
+        who = "make_critic"
+        for name, v in (
+            ("latent_dim", latent_dim),
+            ("action_dim", action_dim),
+            ("hidden", hidden),
+            ("depth", depth),
+        ):
+            _positive_int(name, v, who)
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim)
+        self.mlp = MLP(
+            in_features=latent_dim + measurement_dim + action_dim,
+            out_features=1,
+            depth=depth,
+            num_cells=hidden,
+            activation_class=nn.SiLU,
+        )
+
+    def forward(
+        self, latent: torch.Tensor, state: torch.Tensor, action: torch.Tensor
+    ) -> torch.Tensor:
+        return self.mlp(torch.cat([latent, self.measurement(state), action], dim=-1))
+
+
+def make_actor(
+    latent_dim: int,
+    state_dim: int,
+    action_spec,
+    latent_key="latent_detached",
+    state_key="state",
+    hidden: int = 1024,
+    depth: int = 4,
+    measurement_dim: int = 128,
+    log_std_bounds: Sequence[float] = (-10.0, 2.0),
+    action_key="action",
+) -> ProbabilisticActor:
+    """SAC actor: reads ``latent_key`` (B, latent_dim) and ``state_key`` (B, state_dim), writes
+    "loc", "scale", ``action_key`` (in the spec's bounds) and "action_log_prob".
+
+    Samples by default (``default_interaction_type=RANDOM``, as TorchRL's SAC recipe); wrap calls
+    in ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mean action. The net is
+    ``actor.module[0].module`` (an :class:`ActorNet`)."""
+    low, high = action_bounds(action_spec)
+    net = ActorNet(latent_dim, state_dim, low, high, hidden, depth, measurement_dim, log_std_bounds)
+    params = TensorDictModule(net, in_keys=[latent_key, state_key], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        params,
+        in_keys=["loc", "scale"],
+        out_keys=[action_key],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        # TanhNormal ignores the spec's bounds unless given them (NOTES_LIBRARIES).
+        distribution_kwargs={"low": low, "high": high},
+        return_log_prob=True,
+        default_interaction_type=InteractionType.RANDOM,
+    )
+
+
+def make_critic(
+    latent_dim: int,
+    state_dim: int,
+    action_dim: int,
+    latent_key="latent",
+    state_key="state",
+    action_key="action",
+    hidden: int = 1024,
+    depth: int = 4,
+    measurement_dim: int = 128,
+    out_key="state_action_value",
+) -> ValueOperator:
+    """ONE Q net as a TensorDictModule (``ValueOperator``) reading ``latent_key``, ``state_key``,
+    ``action_key`` and writing ``out_key`` (B, 1). ``SACLoss(num_qvalue_nets=2)`` makes the twin."""
+    net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim)
+    return ValueOperator(net, in_keys=[latent_key, state_key, action_key], out_keys=[out_key])

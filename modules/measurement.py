@@ -1,0 +1,43 @@
+"""``MeasurementEncoder``: the state branch of the paper (§3.3, Fig. 3; SPEC §5) — a 2-layer MLP
+that maps the measurement vector [goal in body frame, body velocity, body acceleration] (9 values
+in the default env) to 128 features.
+
+Paper Fig. 3: "Each linear layer is followed by a SiLU activation function", so both linear
+layers are followed by SiLU here, the output one included (its output is concatenated with the
+encoder's features and fed to further linear layers, so no bounded output is needed).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+__all__ = ["MeasurementEncoder"]
+
+
+class MeasurementEncoder(nn.Module):
+    """(..., in_dim) -> (..., out_dim): Linear -> SiLU -> Linear -> SiLU.
+
+    Args:
+        in_dim: length of the measurement vector (take it from the env's ``state`` spec).
+        out_dim: feature size (paper: 128).
+        hidden_dim: width of the hidden layer; defaults to ``out_dim``.
+    """
+
+    def __init__(self, in_dim: int, out_dim: int = 128, hidden_dim: int | None = None):
+        super().__init__()
+        hidden_dim = out_dim if hidden_dim is None else hidden_dim
+        for name, v in (("in_dim", in_dim), ("out_dim", out_dim), ("hidden_dim", hidden_dim)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"MeasurementEncoder: {name} must be a positive int, got {v!r}")
+        self.in_dim, self.feature_dim = in_dim, out_dim
+        self.net = nn.Sequential(
+            nn.Linear(in_dim, hidden_dim), nn.SiLU(), nn.Linear(hidden_dim, out_dim), nn.SiLU()
+        )
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        if state.shape[-1] != self.in_dim:
+            raise ValueError(
+                f"MeasurementEncoder expects (..., {self.in_dim}), got shape {tuple(state.shape)}"
+            )
+        return self.net(state)
