@@ -115,7 +115,7 @@ class ForestConfig:
     ground_half_size: float = 0.0
     """Half size (m) of the ground plane; 0 means infinite (MuJoCo plane semantics)."""
     colour_jitter: float = 0.06
-    """Uniform +- jitter added to each obstacle's RGB, for a readable MuJoCo view."""
+    """Colour variation between obstacles (brightness +- 2x this, tint +- 0.3x), for MuJoCo's viewer."""
 
     def __post_init__(self) -> None:
         _ = self.density_per_m2  # raises on an unknown name or a bad number
@@ -235,11 +235,11 @@ def _place(gen, footprint, discs, config):
 
 
 def _colour(gen, part: str, shape: tuple[int, ...], jitter: float) -> torch.Tensor:
+    # Mostly a brightness change (keeps bark brown and leaves green), plus a faint tint.
     base = torch.tensor(_COLOURS[part])
-    noise = (2.0 * torch.rand((*shape, 3), generator=gen) - 1.0) * jitter
-    rgba = base.expand(*shape, 4).clone()
-    rgba[..., :3] = (rgba[..., :3] + noise).clamp(0.0, 1.0)
-    return rgba
+    noise = 2.0 * torch.rand((*shape, 4), generator=gen) - 1.0
+    rgb = base[:3] * (1.0 + 2.0 * jitter * noise[..., :1]) + 0.3 * jitter * noise[..., 1:]
+    return torch.cat([rgb.clamp(0.0, 1.0), base[3:].expand(*shape, 1)], dim=-1)
 
 
 def _block(geom_type, pos, rot, size, rgba):

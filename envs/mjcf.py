@@ -116,10 +116,19 @@ def geoms_to_mjcf(
                              f"range {faces.min()}..{faces.max()}")
         lines.append(f'    <mesh name="{name}_mesh" vertex="{_fmt(vertices.ravel())}" face="{_fmt(faces.ravel())}"/>')
         mesh_geom = f'    <geom name="{name}_mesh" type="mesh" mesh="{name}_mesh" rgba="0.45 0.42 0.36 1"/>'
-    lines += ["  </asset>", "  <worldbody>",
+    # Frame the viewer's default camera and the overview camera on the geoms' bounding box.
+    solid = (types != GEOM_NONE) & (types != int(mujoco.mjtGeom.mjGEOM_PLANE))
+    points = pos[solid] if solid.any() else np.zeros((1, 3))
+    if triangles is not None and len(vertices):
+        points = np.concatenate([points, vertices])
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, extent = 0.5 * (low + high), max(0.5 * float(np.linalg.norm(high - low)), 1.0)
+    # The overview camera looks along (0.5, 0.5, -0.707); 2.4 extents fit MuJoCo's 45-degree fovy.
+    eye = centre + 2.4 * extent * np.array([-0.5, -0.5, 0.70710678])
+    lines += ["  </asset>", f'  <statistic center="{_fmt(centre)}" extent="{extent:.6g}"/>', "  <worldbody>",
               '    <light name="sun" directional="true" pos="0 0 50" dir="-0.3 -0.2 -1" diffuse="0.8 0.8 0.75"'
               ' specular="0.1 0.1 0.1" castshadow="true"/>',
-              '    <camera name="overview" pos="-30 -30 30" xyaxes="1 -1 0 0.5 0.5 0.707"/>']
+              f'    <camera name="overview" pos="{_fmt(eye)}" xyaxes="1 -1 0 0.5 0.5 0.707"/>']
 
     for g in range(num):
         code = int(types[g])
