@@ -1,0 +1,173 @@
+"""DepthCamera: N pinhole z-depth cameras over a :class:`~sacfae.envs.Scene` (SPEC §2).
+
+Intrinsics: square pixels, ``fx = fy = (W/2) / tan(hfov/2)``, ``cx = W/2``, ``cy = H/2``; rays
+through pixel centres; row 0 is the top, column 0 the left. Defaults 160×120, 120° HFOV
+(fx = 46.188 px, VFOV 104.82°), near 0.1 m, far 15 m. Camera frame FLU: optical axis = body +x,
+image right = body −y, image up = body +z. Output: z-depth (distance along the optical axis),
+float32 metres, ``(N, H, W)``; misses read ``far``, hits nearer than ``near`` read ``near`` and
+still occlude.
+
+Poses are world poses of the camera: ``pos (N, 3)`` and ``quat (N, 4)`` wxyz (normalised in the
+kernel), float32 tensors on the scene's device. The kernel writes straight into a torch buffer
+through a zero-copy ``wp.from_torch`` view. On CUDA the launch is captured once in a CUDA graph
+(poses are copied into fixed input buffers first; the graph is re-captured if the scene
+reallocates its Warp buffers, see ``Scene.version``; BVH rebuilds happen outside the capture).
+
+``validate=True`` (default) checks shapes, dtypes and devices (free) and that the poses are finite
+(one ``torch.isfinite(...).all()``: a device-to-host sync on CUDA, a few microseconds; pass
+``validate=False`` in a tight GPU loop whose poses you trust).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import torch
+import warp as wp
+
+from . import render
+from .noise import GaussianNoise, NoiseConfig
+from .scene import Scene
+
+
+class DepthCamera:
+    """Batched z-depth camera: one camera per env of ``scene``."""
+
+    def __init__(self, scene: Scene, width: int = 160, height: int = 120, hfov_deg: float = 120.0,
+                 near: float = 0.1, far: float = 15.0, noise: NoiseConfig | GaussianNoise | None = None,
+                 validate: bool = True, cuda_graph: bool = True):
+        if not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a sacfae.envs.Scene, got {type(scene).__name__}")
+        for name, value in (("width", width), ("height", height)):
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+        if not (0.0 < hfov_deg < 180.0):
+            raise ValueError(f"hfov_deg must lie in (0, 180), got {hfov_deg!r}")
+        if not (0.0 <= near < far and math.isfinite(far)):
+            raise ValueError(f"need 0 <= near < far < inf, got near={near!r}, far={far!r}")
+        if isinstance(noise, NoiseConfig):
+            noise = GaussianNoise(noise)
+        elif noise is not None and not isinstance(noise, GaussianNoise):
+            raise TypeError(f"noise must be None, a NoiseConfig or a GaussianNoise, got {type(noise).__name__}")
+        self.scene, self.width, self.height = scene, width, height
+        self.hfov_deg, self.near, self.far, self.noise, self.validate = float(hfov_deg), float(near), float(far), noise, validate
+        self._fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+        N, dev = scene.num_envs, scene.device
+        self._buf = torch.empty(N, height, width, device=dev, dtype=torch.float32)
+        self._pos = torch.zeros(N, 3, device=dev)
+        self._quat = torch.zeros(N, 4, device=dev)
+        self._use_graph = cuda_graph and dev.type == "cuda"
+        self._graph = None
+        self._graph_version = -1
+
+    # ------------------------------------------------------------------ intrinsics (SPEC §2)
+
+    @property
+    def fx(self) -> float:
+        """Focal length in pixels, horizontal."""
+        return self._fx
+
+    @property
+    def fy(self) -> float:
+        """Focal length in pixels, vertical (square pixels: = fx)."""
+        return self._fx
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2.0
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2.0
+
+    @property
+    def hfov(self) -> float:
+        """Horizontal field of view, radians."""
+        return math.radians(self.hfov_deg)
+
+    @property
+    def vfov(self) -> float:
+        """Vertical field of view, radians (104.82° = 1.8295 rad with the defaults)."""
+        return 2.0 * math.atan(self.cy / self.fy)
+
+    @property
+    def intrinsics(self) -> tuple[float, float, float, float, float, float]:
+        return (self.fx, self.fy, self.cx, self.cy, self.near, self.far)
+
+    # ------------------------------------------------------------------ rendering
+
+    def _check(self, name: str, t, cols: int) -> torch.Tensor:
+        N = self.scene.num_envs
+        if not isinstance(t, torch.Tensor):
+            raise TypeError(f"{name} must be a torch.Tensor of shape ({N}, {cols}), got {type(t).__name__}")
+        if tuple(t.shape) != (N, cols):
+            raise ValueError(f"{name} must have shape ({N}, {cols}) (one camera per env), got {tuple(t.shape)}")
+        if t.dtype != torch.float32:
+            raise TypeError(f"{name} must be float32, got {t.dtype}")
+        if t.device != self.scene.device:
+            raise ValueError(f"{name} is on {t.device}, the scene on {self.scene.device}")
+        return t.contiguous()
+
+    def render(self, pos: torch.Tensor, quat: torch.Tensor, generator: torch.Generator | None = None,
+               out: torch.Tensor | None = None) -> torch.Tensor:
+        """Depth images ``(N, H, W)`` float32 metres for camera poses ``pos (N, 3)``, ``quat (N, 4)`` wxyz.
+
+        ``generator`` drives the sensor noise (if any). ``out``, if given, must be a contiguous
+        float32 ``(N, H, W)`` tensor on the scene's device and is filled and returned; otherwise a
+        new tensor is returned.
+        """
+        pos = self._check("pos", pos, 3)
+        quat = self._check("quat", quat, 4)
+        if self.validate:
+            finite = torch.isfinite(pos).all() & torch.isfinite(quat).all() & (quat.norm(dim=1) > 1e-6).all()
+            if not bool(finite):
+                raise ValueError("camera poses must be finite with non-zero quaternions; got "
+                                 f"non-finite pos rows {torch.nonzero(~torch.isfinite(pos).all(1)).flatten().tolist()}, "
+                                 f"bad quat rows {torch.nonzero(~(torch.isfinite(quat).all(1) & (quat.norm(dim=1) > 1e-6))).flatten().tolist()}")
+        shape = (self.scene.num_envs, self.height, self.width)
+        if out is not None:
+            if (not isinstance(out, torch.Tensor) or tuple(out.shape) != shape or out.dtype != torch.float32
+                    or out.device != self.scene.device or not out.is_contiguous()):
+                raise ValueError(f"out must be a contiguous float32 tensor of shape {shape} on {self.scene.device}")
+        else:
+            out = torch.empty(shape, device=self.scene.device, dtype=torch.float32)
+        if self._use_graph:
+            self._render_graph(pos, quat)
+            out.copy_(self._buf)
+        else:
+            render.launch_depth(self.scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
+                                self.intrinsics, wp.from_torch(out))
+        if self.noise is not None:
+            self.noise.apply_(out, self.near, self.far, generator)
+        return out
+
+    def _launch_buffers(self) -> None:
+        render.launch_depth(self.scene, wp.from_torch(self._pos, dtype=wp.vec3),
+                            wp.from_torch(self._quat, dtype=wp.vec4), self.intrinsics, wp.from_torch(self._buf))
+
+    def _render_graph(self, pos: torch.Tensor, quat: torch.Tensor) -> None:
+        """CUDA path: copy poses into the fixed inputs, replay (or first capture) the graph."""
+        self._pos.copy_(pos)
+        self._quat.copy_(quat)
+        stream = wp.stream_from_torch(torch.cuda.current_stream(self.scene.device))
+        with wp.ScopedStream(stream):
+            if self._graph is None or self._graph_version != self.scene.version:
+                self._graph = None
+                self._launch_buffers()  # loads the module and warms up outside the capture
+                try:
+                    wp.capture_begin(stream=stream)
+                    try:
+                        self._launch_buffers()
+                    finally:
+                        graph = wp.capture_end(stream=stream)
+                    self._graph, self._graph_version = graph, self.scene.version
+                except Exception as err:  # capture unsupported here (e.g. no mempool): plain launches
+                    warnings.warn(f"CUDA graph capture failed ({err}); using plain launches", stacklevel=3)
+                    self._use_graph = False
+                return
+            wp.capture_launch(self._graph, stream=stream)
+
+    def __repr__(self) -> str:
+        return (f"DepthCamera({self.width}x{self.height}, hfov={self.hfov_deg}°, near={self.near}, "
+                f"far={self.far}, noise={self.noise}, envs={self.scene.num_envs})")

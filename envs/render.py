@@ -1,0 +1,432 @@
+"""Warp kernels of the depth camera and the clearance query, with one launcher per output.
+
+Everything here follows MuJoCo Warp's discipline (STYLE.md #6): module-level ``@wp.kernel``s
+whose parameters are grouped under ``# In:`` / ``# Out:`` (inputs are never written), the ray
+and distance maths of each geom type in its own ``@wp.func``, and one documented Python launcher
+per output (:func:`launch_depth`, :func:`launch_clearance`). The same code runs on CPU and CUDA.
+
+Ray semantics match MuJoCo's ``mj_ray`` (``engine_ray.c``) type by type: a ray is
+``o + t·d`` with ``t ≥ 0`` measured in multiples of ``|d|``; a ray that starts inside a convex
+geom reports the distance to where it leaves it; planes are one-sided (hit only from their +z
+side) and finite where ``size[0]``/``size[1]`` > 0; tangent rays miss. The camera casts the
+un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (SPEC §2).
+
+Acceleration: the analytic primitives of all envs live in ONE grouped ``wp.Bvh`` (group = env
+index); a ray starts at its env's group root and shrinks ``max_dist`` to the best hit so far, so
+cost grows with the log of the obstacle count. Planes are infinite, so they sit outside the BVH
+in a short per-env list. Meshes and height fields are world-frame triangles in a grouped
+``wp.Mesh`` (ray queries) plus a grouped triangle ``wp.Bvh`` (clearance queries, because
+``wp.mesh_query_point`` cannot start at a group root).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+# MuJoCo mjtGeom codes (mujoco.mjtGeom); GEOM_NONE marks padding.
+GEOM_NONE = -1
+GEOM_PLANE = 0
+GEOM_HFIELD = 1
+GEOM_SPHERE = 2
+GEOM_CAPSULE = 3
+GEOM_ELLIPSOID = 4
+GEOM_CYLINDER = 5
+GEOM_BOX = 6
+GEOM_MESH = 7
+
+# Rays whose quadratic discriminant or direction component is below this miss (MuJoCo: mjMINVAL).
+_MINVAL = wp.constant(1.0e-12)
+
+
+# ---------------------------------------------------------------- ray maths (one per geom type)
+
+
+@wp.func
+def _ray_quad(a: float, b: float, c: float) -> float:
+    """Smallest t ≥ 0 solving a t² + 2 b t + c = 0, else -1 (MuJoCo ``ray_quad``)."""
+    det = b * b - a * c
+    if det < _MINVAL:
+        return -1.0
+    det = wp.sqrt(det)
+    x0 = (-b - det) / a
+    if x0 >= 0.0:
+        return x0
+    x1 = (-b + det) / a
+    if x1 >= 0.0:
+        return x1
+    return -1.0
+
+
+@wp.func
+def ray_plane(lp: wp.vec3, lv: wp.vec3, size: wp.vec3) -> float:
+    """Plane z = 0 in local coordinates, hit from its +z side only; finite if size > 0."""
+    if lv[2] > -_MINVAL:
+        return -1.0
+    x = -lp[2] / lv[2]
+    if x < 0.0:
+        return -1.0
+    p0 = lp[0] + x * lv[0]
+    p1 = lp[1] + x * lv[1]
+    if (size[0] <= 0.0 or wp.abs(p0) <= size[0]) and (size[1] <= 0.0 or wp.abs(p1) <= size[1]):
+        return x
+    return -1.0
+
+
+@wp.func
+def ray_sphere(lp: wp.vec3, lv: wp.vec3, radius: float) -> float:
+    """Sphere of ``radius`` about the local origin."""
+    return _ray_quad(wp.dot(lv, lv), wp.dot(lv, lp), wp.dot(lp, lp) - radius * radius)
+
+
+@wp.func
+def ray_capsule(lp: wp.vec3, lv: wp.vec3, size: wp.vec3) -> float:
+    """Capsule along local z: radius size[0], half-length size[1] (MuJoCo ``ray_capsule``)."""
+    r = size[0]
+    h = size[1]
+    if ray_sphere(lp, lv, r + h) < 0.0:
+        return -1.0
+    x = float(-1.0)
+    a = lv[0] * lv[0] + lv[1] * lv[1]
+    if a > _MINVAL:
+        sol = _ray_quad(a, lv[0] * lp[0] + lv[1] * lp[1], lp[0] * lp[0] + lp[1] * lp[1] - r * r)
+        if sol >= 0.0 and wp.abs(lp[2] + sol * lv[2]) <= h:
+            x = sol
+    aa = wp.dot(lv, lv)
+    for side in range(2):
+        zc = h * (2.0 * float(side) - 1.0)  # bottom cap centre, then top
+        ld = wp.vec3(lp[0], lp[1], lp[2] - zc)
+        b = wp.dot(lv, ld)
+        c = wp.dot(ld, ld) - r * r
+        det = b * b - aa * c
+        if det >= _MINVAL:
+            det = wp.sqrt(det)
+            for k in range(2):
+                sol = (-b + (2.0 * float(k) - 1.0) * det) / aa
+                z = lp[2] + sol * lv[2]
+                on_cap = (side == 1 and z >= h) or (side == 0 and z <= -h)
+                if sol >= 0.0 and on_cap and (x < 0.0 or sol < x):
+                    x = sol
+    return x
+
+
+@wp.func
+def ray_ellipsoid(lp: wp.vec3, lv: wp.vec3, size: wp.vec3) -> float:
+    """Ellipsoid with semi-axes size, mapped to the unit sphere."""
+    s = wp.vec3(1.0 / (size[0] * size[0]), 1.0 / (size[1] * size[1]), 1.0 / (size[2] * size[2]))
+    a = s[0] * lv[0] * lv[0] + s[1] * lv[1] * lv[1] + s[2] * lv[2] * lv[2]
+    b = s[0] * lv[0] * lp[0] + s[1] * lv[1] * lp[1] + s[2] * lv[2] * lp[2]
+    c = s[0] * lp[0] * lp[0] + s[1] * lp[1] * lp[1] + s[2] * lp[2] * lp[2] - 1.0
+    return _ray_quad(a, b, c)
+
+
+@wp.func
+def ray_cylinder(lp: wp.vec3, lv: wp.vec3, size: wp.vec3) -> float:
+    """Cylinder along local z: radius size[0], half-height size[1] (flat caps + round side)."""
+    r = size[0]
+    h = size[1]
+    x = float(-1.0)
+    if wp.abs(lv[2]) > _MINVAL:
+        for side in range(2):
+            sol = (h * (2.0 * float(side) - 1.0) - lp[2]) / lv[2]
+            if sol >= 0.0:
+                p0 = lp[0] + sol * lv[0]
+                p1 = lp[1] + sol * lv[1]
+                if p0 * p0 + p1 * p1 <= r * r and (x < 0.0 or sol < x):
+                    x = sol
+    a = lv[0] * lv[0] + lv[1] * lv[1]
+    if a > _MINVAL:
+        sol = _ray_quad(a, lv[0] * lp[0] + lv[1] * lp[1], lp[0] * lp[0] + lp[1] * lp[1] - r * r)
+        if sol >= 0.0 and wp.abs(lp[2] + sol * lv[2]) <= h and (x < 0.0 or sol < x):
+            x = sol
+    return x
+
+
+@wp.func
+def ray_box(lp: wp.vec3, lv: wp.vec3, size: wp.vec3) -> float:
+    """Box with half-extents size: nearest face crossing with t ≥ 0 (exit face from inside)."""
+    x = float(-1.0)
+    for i in range(3):
+        if wp.abs(lv[i]) > _MINVAL:
+            j = (i + 1) % 3
+            k = (i + 2) % 3
+            for side in range(2):
+                sol = (size[i] * (2.0 * float(side) - 1.0) - lp[i]) / lv[i]
+                if sol >= 0.0:
+                    pj = lp[j] + sol * lv[j]
+                    pk = lp[k] + sol * lv[k]
+                    if wp.abs(pj) <= size[j] and wp.abs(pk) <= size[k] and (x < 0.0 or sol < x):
+                        x = sol
+    return x
+
+
+@wp.func
+def ray_geom(gtype: int, pos: wp.vec3, rot: wp.mat33, size: wp.vec3, o: wp.vec3, d: wp.vec3) -> float:
+    """Distance (in multiples of |d|) from o along d to one analytic geom, or -1 for a miss."""
+    rt = wp.transpose(rot)
+    lp = rt * (o - pos)
+    lv = rt * d
+    if gtype == GEOM_SPHERE:
+        return ray_sphere(lp, lv, size[0])
+    if gtype == GEOM_CAPSULE:
+        return ray_capsule(lp, lv, size)
+    if gtype == GEOM_ELLIPSOID:
+        return ray_ellipsoid(lp, lv, size)
+    if gtype == GEOM_CYLINDER:
+        return ray_cylinder(lp, lv, size)
+    if gtype == GEOM_BOX:
+        return ray_box(lp, lv, size)
+    if gtype == GEOM_PLANE:
+        return ray_plane(lp, lv, size)
+    return -1.0
+
+
+# ---------------------------------------------------------------- distance maths (clearance)
+
+
+@wp.func
+def _ellipsoid_distance(p: wp.vec3, e: wp.vec3) -> float:
+    """Signed distance from local point p to the ellipsoid with semi-axes e.
+
+    Closest point x_i = e_i² p_i / (t + e_i²) where t solves Σ (e_i p_i / (t + e_i²))² = 1
+    (Eberly, "Distance from a point to an ellipse, an ellipsoid, ..."), found by 60 bisection
+    steps: exact to float precision outside; inside, t ∈ (−min e², 0) and the result is exact
+    unless p lies on the plane through the shortest axis (then it is a bound, still negative).
+    """
+    y = wp.vec3(wp.abs(p[0]), wp.abs(p[1]), wp.abs(p[2]))
+    f0 = (y[0] / e[0]) * (y[0] / e[0]) + (y[1] / e[1]) * (y[1] / e[1]) + (y[2] / e[2]) * (y[2] / e[2])
+    emin2 = wp.min(wp.min(e[0] * e[0], e[1] * e[1]), e[2] * e[2])
+    emax = wp.max(wp.max(e[0], e[1]), e[2])
+    lo = float(0.0)
+    hi = float(0.0)
+    if f0 >= 1.0:
+        hi = emax * wp.length(y)
+    else:
+        lo = -emin2
+    for _ in range(60):
+        t = 0.5 * (lo + hi)
+        f = float(0.0)
+        for i in range(3):
+            q = e[i] * y[i] / wp.max(t + e[i] * e[i], 1.0e-20)
+            f += q * q
+        if f > 1.0:
+            lo = t
+        else:
+            hi = t
+    t = 0.5 * (lo + hi)
+    x = wp.vec3(0.0)
+    for i in range(3):
+        x[i] = e[i] * e[i] * y[i] / wp.max(t + e[i] * e[i], 1.0e-20)
+    dist = wp.length(x - y)
+    if f0 < 1.0:
+        return -dist
+    return dist
+
+
+@wp.func
+def geom_distance(gtype: int, pos: wp.vec3, rot: wp.mat33, size: wp.vec3, p: wp.vec3) -> float:
+    """Signed distance from world point p to a geom's surface (negative inside).
+
+    Planes are half-spaces (their finite render extent is ignored, as in MuJoCo collisions).
+    """
+    lp = wp.transpose(rot) * (p - pos)
+    if gtype == GEOM_PLANE:
+        return lp[2]
+    if gtype == GEOM_SPHERE:
+        return wp.length(lp) - size[0]
+    if gtype == GEOM_CAPSULE:
+        z = wp.clamp(lp[2], -size[1], size[1])
+        return wp.length(wp.vec3(lp[0], lp[1], lp[2] - z)) - size[0]
+    if gtype == GEOM_CYLINDER:
+        dr = wp.sqrt(lp[0] * lp[0] + lp[1] * lp[1]) - size[0]
+        dz = wp.abs(lp[2]) - size[1]
+        outside = wp.sqrt(wp.max(dr, 0.0) * wp.max(dr, 0.0) + wp.max(dz, 0.0) * wp.max(dz, 0.0))
+        return outside + wp.min(wp.max(dr, dz), 0.0)
+    if gtype == GEOM_BOX:
+        q = wp.vec3(wp.abs(lp[0]) - size[0], wp.abs(lp[1]) - size[1], wp.abs(lp[2]) - size[2])
+        qp = wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0))
+        return wp.length(qp) + wp.min(wp.max(wp.max(q[0], q[1]), q[2]), 0.0)
+    if gtype == GEOM_ELLIPSOID:
+        return _ellipsoid_distance(lp, size)
+    return 1.0e30
+
+
+@wp.func
+def triangle_distance(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3) -> float:
+    """Unsigned distance from p to triangle abc (Ericson, Real-Time Collision Detection 5.1.5)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = wp.dot(ab, ap)
+    d2 = wp.dot(ac, ap)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return wp.length(ap)
+    bp = p - b
+    d3 = wp.dot(ab, bp)
+    d4 = wp.dot(ac, bp)
+    if d3 >= 0.0 and d4 <= d3:
+        return wp.length(bp)
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        return wp.length(p - (a + ab * (d1 / (d1 - d3))))
+    cp = p - c
+    d5 = wp.dot(ab, cp)
+    d6 = wp.dot(ac, cp)
+    if d6 >= 0.0 and d5 <= d6:
+        return wp.length(cp)
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        return wp.length(p - (a + ac * (d2 / (d2 - d6))))
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return wp.length(p - (b + (c - b) * w))
+    denom = 1.0 / (va + vb + vc)
+    return wp.length(p - (a + ab * (vb * denom) + ac * (vc * denom)))
+
+
+@wp.func
+def camera_ray(quat: wp.vec4, u: int, v: int, fx: float, fy: float, cx: float, cy: float) -> wp.vec3:
+    """World direction of pixel (u, v) for a camera with world quaternion ``quat`` (wxyz).
+
+    Body frame FLU: optical axis +x, image right −y, image up +z (SPEC §2); the body-frame ray
+    is (1, y', z'), un-normalised, so a hit's ray parameter equals its z-depth.
+    """
+    q = wp.normalize(wp.quat(quat[1], quat[2], quat[3], quat[0]))
+    d = wp.vec3(1.0, (cx - (float(u) + 0.5)) / fx, (cy - (float(v) + 0.5)) / fy)
+    return wp.quat_rotate(q, d)
+
+
+# ---------------------------------------------------------------- kernels
+
+
+@wp.kernel
+def depth_kernel(
+    # In:
+    bvh_id: wp.uint64,
+    mesh_id: wp.uint64,
+    env_has_tri: wp.array(dtype=wp.int32),
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    plane_idx: wp.array2d(dtype=wp.int32),
+    cam_pos: wp.array(dtype=wp.vec3),
+    cam_quat: wp.array(dtype=wp.vec4),
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    near: float,
+    far: float,
+    # Out:
+    depth: wp.array3d(dtype=float),
+):
+    env, v, u = wp.tid()
+    o = cam_pos[env]
+    d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
+    best = far
+    for k in range(plane_idx.shape[1]):
+        g = plane_idx[env, k]
+        if g >= 0:
+            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    query = wp.bvh_query_ray(bvh_id, o, d, wp.bvh_get_group_root(bvh_id, env))
+    i = int(0)
+    while wp.bvh_query_next(query, i, best):
+        gt = geom_type[i]
+        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    if env_has_tri[env] != 0:
+        hit = wp.mesh_query_ray(mesh_id, o, d, best, wp.mesh_get_group_root(mesh_id, env))
+        if hit.result and hit.t < best:
+            best = hit.t
+    depth[env, v, u] = wp.max(best, near)
+
+
+@wp.kernel
+def clearance_kernel(
+    # In:
+    bvh_id: wp.uint64,
+    tri_bvh_id: wp.uint64,
+    env_has_tri: wp.array(dtype=wp.int32),
+    tri_verts: wp.array(dtype=wp.vec3),
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    plane_idx: wp.array2d(dtype=wp.int32),
+    points: wp.array(dtype=wp.vec3),
+    max_dist: float,
+    # Out:
+    clearance: wp.array(dtype=float),
+):
+    env = wp.tid()
+    p = points[env]
+    best = max_dist
+    for k in range(plane_idx.shape[1]):
+        g = plane_idx[env, k]
+        if g >= 0:
+            best = wp.min(best, geom_distance(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], p))
+    r = wp.vec3(max_dist)
+    query = wp.bvh_query_aabb(bvh_id, p - r, p + r, wp.bvh_get_group_root(bvh_id, env))
+    i = int(0)
+    while wp.bvh_query_next(query, i):
+        gt = geom_type[i]
+        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+            best = wp.min(best, geom_distance(gt, geom_pos[i], geom_rot[i], geom_size[i], p))
+    if env_has_tri[env] != 0:
+        tq = wp.bvh_query_aabb(tri_bvh_id, p - r, p + r, wp.bvh_get_group_root(tri_bvh_id, env))
+        j = int(0)
+        while wp.bvh_query_next(tq, j):
+            best = wp.min(best, triangle_distance(p, tri_verts[3 * j], tri_verts[3 * j + 1], tri_verts[3 * j + 2]))
+    clearance[env] = best
+
+
+# ---------------------------------------------------------------- launchers
+
+
+def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array) -> None:
+    """Render z-depth for every env of ``scene`` into ``out`` (N, H, W) float32 metres.
+
+    ``cam_pos`` (N,) vec3 and ``cam_quat`` (N,) vec4 (wxyz) are world camera poses;
+    ``intrinsics`` = (fx, fy, cx, cy, near, far). Misses read ``far``; hits nearer than ``near``
+    read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device,
+    on the current Warp stream, so it can be captured in a CUDA graph.
+    """
+    fx, fy, cx, cy, near, far = intrinsics
+    w = scene.warp
+    wp.launch(
+        depth_kernel,
+        dim=(out.shape[0], out.shape[1], out.shape[2]),
+        inputs=[
+            w.bvh.id, w.mesh_id, w.env_has_tri, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
+            w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy),
+            float(near), float(far),
+        ],
+        outputs=[out],
+        device=w.device,
+    )
+
+
+def launch_clearance(scene, points: wp.array, max_dist: float, out: wp.array) -> None:
+    """Distance from each env's point to the nearest obstacle surface of that env, into ``out``.
+
+    Analytic per geom type (ellipsoids by bisection, see :func:`_ellipsoid_distance`), planes as
+    half-spaces, triangles unsigned. Negative inside analytic geoms and below planes. Only geoms
+    whose bounding box meets the cube of half-side ``max_dist`` about the point are examined, and
+    the result is capped at ``max_dist`` ("nothing within max_dist").
+    """
+    w = scene.warp
+    wp.launch(
+        clearance_kernel,
+        dim=out.shape[0],
+        inputs=[
+            w.bvh.id, w.tri_bvh_id, w.env_has_tri, w.tri_verts, w.geom_type, w.geom_pos,
+            w.geom_rot, w.geom_size, w.plane_idx, points, float(max_dist),
+        ],
+        outputs=[out],
+        device=w.device,
+    )
