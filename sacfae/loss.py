@@ -1,0 +1,245 @@
+"""SAC_FAE's objective: TorchRL's ``SACLoss`` with ONE image encoder kept outside it (paper §3.3,
+SPEC §5-6, STYLE #5), SAC-AE's reconstruction loss, and two soft-update rates.
+
+Gradient routing, visible here and proved by ``tests/test_loss_routing.py``::
+
+    "depth"        --encoder (grad)------> "latent"           critic (Q loss), decoder (recon)
+                                 \\--detach-> "latent_detached" actor (actor loss, α loss)
+    ("next","depth") --target encoder----> ("next","latent")           target Q heads
+                     --encoder, detached-> ("next","latent_detached")  actor's next action
+
+* Q loss (``SACLoss.qvalue_v2_loss``): trains the Q heads and, through ``"latent"``, the encoder.
+* Actor loss (``SACLoss.actor_loss``): SACLoss evaluates Q on the *critic's* latent key with
+  detached Q parameters; we hand it a tensordict whose ``"latent"`` is detached too, so the actor
+  loss reaches the actor's parameters only ("we truncated the gradients from the actors").
+* α loss (``SACLoss.alpha_loss``): log α only (the log-prob it reads is detached by SACLoss).
+* Reconstruction (FAE/RAE only): MSE(decoder(latent), depth) + λ_z · mean(0.5‖latent‖²) (SAC-AE's
+  latent penalty, λ_z = 1e-6); SAC-AE's decoder weight decay (1e-7) is the decoder's Adam group
+  ``weight_decay`` (:func:`make_optimizer`). CNN/ViT have no decoder and no such term.
+
+The critic loss is ``loss_function="l2"``: per Q head the MSE to the TD(0) target, summed over
+the two heads — exactly SAC-AE's ``mse(Q1, y) + mse(Q2, y)`` (TorchRL's default is smooth-L1).
+``SACLoss(num_qvalue_nets=2)`` makes the twin Q heads from one critic: correct here because the
+encoder is not inside the critic. γ goes through ``make_value_estimator`` (TD(0)); a timeout
+(``truncated``) bootstraps, a crash or success (``terminated``) does not.
+
+Target networks (:class:`TargetUpdater`): every ``interval`` (2) updates the Q heads move by
+τ_Q = 0.005 (TorchRL's ``SoftUpdate``) and the encoder by τ_enc = 0.025 (``torch._foreach_lerp_``
+over its parameters and floating buffers — BatchNorm running statistics are averaged too). The
+target encoder runs in the online encoder's train/eval mode, so BatchNorm normalises Q(s) and
+the target Q(s') the same way.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.objectives import SACLoss, SoftUpdate
+
+
+def _net(module: nn.Module) -> nn.Module:
+    """The tensor-level network inside a TensorDictModule (or the module itself)."""
+    return module.module if isinstance(module, TensorDictModuleBase) else module
+
+
+class SACFAELoss(nn.Module):
+    """SAC with a shared image encoder outside ``SACLoss`` and an optional decoder.
+
+    Args:
+        encoder: image encoder (TensorDictModule ``depth -> latent`` or a plain module
+            ``(B, C, H, W) -> (B, F)``); trained by the Q loss and the reconstruction loss.
+        actor: ``ProbabilisticActor`` reading ``(latent_detached, state)``, ``return_log_prob``.
+        critic: ONE Q network reading ``(latent, state, action)`` writing
+            ``"state_action_value"``; ``SACLoss`` makes the two heads and their targets.
+        decoder: FAE/RAE decoder ``latent -> reconstruction`` of the depth stack, or ``None``.
+        action_spec: the env's action spec (for ``target_entropy="auto"`` = −4).
+        gamma, loss_function, target_entropy, alpha_init: SAC settings (see ``LossConfig``).
+        latent_lambda: SAC-AE latent L2 penalty weight λ_z.
+
+    ``forward(batch)`` takes a replay sample with ``depth``, ``state``, ``action`` and
+    ``("next", depth | state | reward | done | terminated)`` and returns a TensorDict of
+    ``loss_qvalue``, ``loss_actor``, ``loss_alpha``, ``loss_reconstruction`` (scalars; their
+    sum is what to backpropagate) plus detached diagnostics ``alpha``, ``entropy``,
+    ``q_value``, ``td_error``, ``reconstruction_mse``.
+    """
+
+    def __init__(
+        self,
+        encoder: nn.Module,
+        actor: TensorDictModuleBase,
+        critic: TensorDictModuleBase,
+        decoder: nn.Module | None = None,
+        *,
+        action_spec=None,
+        gamma: float = 0.95,
+        loss_function: str = "l2",
+        target_entropy: str | float = "auto",
+        alpha_init: float = 1.0,
+        latent_lambda: float = 1e-6,
+        depth_key: str = "depth",
+        latent_key: str = "latent",
+        latent_detached_key: str = "latent_detached",
+    ):
+        super().__init__()
+        self.encoder = encoder
+        self.target_encoder = copy.deepcopy(encoder).requires_grad_(False)
+        self.decoder = decoder
+        self.latent_lambda = latent_lambda
+        self.depth_key, self.latent_key, self.latent_detached_key = (
+            depth_key, latent_key, latent_detached_key)
+        if latent_key not in critic.in_keys:
+            raise ValueError(f"the critic reads {critic.in_keys}; it must read the encoder's "
+                             f"latent key {latent_key!r}")
+        if latent_key in actor.in_keys:
+            raise ValueError(f"the actor reads {actor.in_keys}, including the critic's latent key "
+                             f"{latent_key!r}; it must read the detached key "
+                             f"{latent_detached_key!r}")
+        self.sac = SACLoss(
+            actor, critic, num_qvalue_nets=2, loss_function=loss_function,
+            action_spec=action_spec, target_entropy=target_entropy, alpha_init=alpha_init,
+            delay_qvalue=True,
+        )
+        self.sac.make_value_estimator(gamma=gamma)
+        self._sac_keys = [
+            k for k in self.sac.in_keys
+            if (k[-1] if isinstance(k, tuple) else k) not in (latent_key, latent_detached_key)
+        ]
+
+    @property
+    def actor(self) -> TensorDictModuleBase:
+        return self.sac.actor_network
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """Trainable parameters by role: encoder, decoder, actor, critic (both Q heads), alpha."""
+        return {
+            "encoder": list(self.encoder.parameters()),
+            "decoder": list(self.decoder.parameters()) if self.decoder is not None else [],
+            # The TensorDictParams also hold buffers (the actor's action bounds): keep parameters.
+            "actor": [p for p in self.sac.actor_network_params.values(True, True)
+                      if p.requires_grad],
+            "critic": [p for p in self.sac.qvalue_network_params.values(True, True)
+                       if p.requires_grad],
+            "alpha": [self.sac.log_alpha],
+        }
+
+    def encode(self, batch: TensorDictBase) -> TensorDict:
+        """The loss's input: the batch's SAC keys plus the four latents of the module docstring."""
+        encoder, target = _net(self.encoder), _net(self.target_encoder)
+        latent = encoder(batch.get(self.depth_key))
+        with torch.no_grad():
+            next_depth = batch.get(("next", self.depth_key))
+            next_latent_online = encoder(next_depth)
+            next_latent_target = target(next_depth)
+        td = batch.select(*self._sac_keys, strict=False)
+        td.set(self.latent_key, latent)
+        td.set(self.latent_detached_key, latent.detach())
+        td.set(("next", self.latent_key), next_latent_target)
+        td.set(("next", self.latent_detached_key), next_latent_online)
+        return td
+
+    def forward(self, batch: TensorDictBase) -> TensorDict:
+        td = self.encode(batch)
+        latent = td.get(self.latent_key)
+        loss_qvalue, q_meta = self.sac.qvalue_v2_loss(td)
+        # The actor loss evaluates Q on the critic's latent key: hand it the detached latent so
+        # that no actor-loss gradient reaches the encoder.
+        td_actor = td.clone(False)
+        td_actor.set(self.latent_key, td.get(self.latent_detached_key))
+        loss_actor, actor_meta = self.sac.actor_loss(td_actor)
+        log_prob = actor_meta["log_prob"]
+        loss_alpha = self.sac.alpha_loss(log_prob).mean()
+        if self.decoder is not None:
+            reconstruction = _net(self.decoder)(latent)
+            mse = F.mse_loss(reconstruction, batch.get(self.depth_key))
+            latent_penalty = 0.5 * latent.pow(2).sum(-1).mean()
+            loss_rec = mse + self.latent_lambda * latent_penalty
+        else:
+            mse = loss_rec = latent.new_zeros(())
+        return TensorDict(
+            {
+                "loss_qvalue": loss_qvalue,
+                "loss_actor": loss_actor,
+                "loss_alpha": loss_alpha,
+                "loss_reconstruction": loss_rec,
+                "alpha": self.sac._alpha,
+                "entropy": -log_prob.mean(),
+                "td_error": q_meta["td_error"].mean(),
+                "reconstruction_mse": mse.detach(),
+            },
+            batch_size=[],
+        )
+
+    def clear_cache(self) -> None:
+        """Drop SACLoss's cached detached parameter views (after ``load_state_dict``)."""
+        self.sac.__dict__.pop("_cache", None)
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        out = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        self.clear_cache()
+        return out
+
+
+LOSS_KEYS = ("loss_qvalue", "loss_actor", "loss_alpha", "loss_reconstruction")
+
+
+def total_loss(losses: TensorDictBase) -> torch.Tensor:
+    """The sum to backpropagate; each term reaches only its own parameter groups."""
+    return sum(losses.get(k) for k in LOSS_KEYS)
+
+
+class TargetUpdater:
+    """Soft target updates with two rates, every ``interval`` calls of :meth:`step`.
+
+    Q heads: TorchRL ``SoftUpdate(tau=tau_qvalue)`` on ``SACLoss``'s target parameters.
+    Encoder: θ' ← θ' + τ_enc (θ − θ') with ``torch._foreach_lerp_`` over parameters and floating
+    buffers (integer buffers such as BatchNorm's ``num_batches_tracked`` are copied).
+    Create it before the first loss call (TorchRL's requirement for ``SoftUpdate``).
+    """
+
+    def __init__(self, loss: SACFAELoss, tau_encoder: float = 0.025, tau_qvalue: float = 0.005,
+                 interval: int = 2):
+        if interval <= 0:
+            raise ValueError(f"interval={interval} must be > 0")
+        self.qvalue = SoftUpdate(loss.sac, tau=tau_qvalue)
+        self.tau_encoder, self.interval = tau_encoder, interval
+        src = dict(loss.encoder.named_parameters()) | dict(loss.encoder.named_buffers())
+        dst = dict(loss.target_encoder.named_parameters()) | dict(
+            loss.target_encoder.named_buffers())
+        if src.keys() != dst.keys():
+            raise RuntimeError("target encoder does not mirror the encoder")
+        floats = [k for k in src if src[k].is_floating_point()]
+        self._src = [src[k] for k in floats]
+        self._dst = [dst[k] for k in floats]
+        self._copy = [(src[k], dst[k]) for k in src if not src[k].is_floating_point()]
+        self.calls = 0
+
+    @torch.no_grad()
+    def step(self) -> bool:
+        """Count one gradient update; soft-update on every ``interval``-th. Returns whether it did."""
+        self.calls += 1
+        if self.calls % self.interval:
+            return False
+        self.qvalue.step()
+        torch._foreach_lerp_(self._dst, self._src, self.tau_encoder)
+        for s, d in self._copy:
+            d.copy_(s)
+        return True
+
+
+def make_optimizer(loss: SACFAELoss, lr: float = 3e-4,
+                   decoder_weight_decay: float = 1e-7) -> torch.optim.Adam:
+    """One Adam over every group (lr 3e-4, Table 1); the decoder's group has SAC-AE's weight
+    decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``)."""
+    groups = loss.parameter_groups()
+    param_groups = [{"params": groups[k], "name": k} for k in ("encoder", "actor", "critic", "alpha")]
+    if groups["decoder"]:
+        param_groups.append({"params": groups["decoder"], "name": "decoder",
+                             "weight_decay": decoder_weight_decay})
+    params = [p for g in param_groups for p in g["params"]]
+    fused = bool(params) and all(p.is_cuda for p in params)
+    return torch.optim.Adam(param_groups, lr=lr, fused=fused or None)

@@ -1,0 +1,97 @@
+"""On-device replay of SAC transitions in a memory-conscious layout (paper §3.4, Table 1).
+
+A TorchRL ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` on the training device, with a
+transform that quantises the depth stacks on write and restores float32 on sample:
+
+    ``uint8``   (default) depth ∈ [0, 1] stored as round(255·d): error ≤ 0.5/255 of the 15 m
+                range (≈ 3 cm, a tenth of the sensor noise std of 0.316 m, SPEC §2); 1 byte a
+                pixel, the layout SAC-AE uses for pixels.
+    ``float16`` error ≤ 2⁻¹² of full scale (≤ 3.7 mm of the 15 m range); 2 bytes a pixel.
+    ``float32`` exact; 4 bytes a pixel.
+
+Each transition keeps the observation stack and the next-observation stack (4×120×160 each), so
+the paper's 25,600 transitions take 25,600 × 153.7 kB ≈ 3.9 GB as uint8 (≈ 15.7 GB as float32);
+:func:`bytes_per_transition` measures it from the storage itself. Rebuilding stacks from single
+frames would save another ~8× but couples the buffer to the env's 10/20 Hz frame timing and
+episode boundaries; at 3.9 GB on an 80 GB GPU the simpler layout wins.
+
+Sampling is uniform with replacement (SAC-AE's ``randint`` sampling). Checkpoints do not keep
+the replay (gigabytes); a resumed run refills it before updating again.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import RandomSampler
+from torchrl.envs.transforms import Transform
+
+from .config import REPLAY_DTYPES
+
+DEPTH_KEYS = ("depth", ("next", "depth"))
+
+
+class QuantizeDepth(Transform):
+    """Replay transform: store depth in ``dtype`` (on write, ``inv``), return float32 on sample.
+
+    ``uint8`` maps [0, 1] to round(255·d) (inputs are clamped to [0, 1]); floats are cast.
+    """
+
+    def __init__(self, dtype: str = "uint8", keys: Sequence = DEPTH_KEYS):
+        if dtype not in REPLAY_DTYPES:
+            raise ValueError(f"depth dtype {dtype!r} is not accepted; accepted: "
+                             f"{', '.join(REPLAY_DTYPES)}")
+        keys = list(keys)
+        super().__init__(in_keys=keys, out_keys=keys, in_keys_inv=keys, out_keys_inv=keys)
+        self.dtype_name = dtype
+        self.storage_dtype = getattr(torch, dtype)
+
+    def _inv_apply_transform(self, depth: torch.Tensor) -> torch.Tensor:
+        if self.storage_dtype == torch.uint8:
+            return depth.clamp(0.0, 1.0).mul(255.0).round_().to(torch.uint8)
+        return depth.to(self.storage_dtype)
+
+    def _apply_transform(self, stored: torch.Tensor) -> torch.Tensor:
+        if stored.dtype == torch.uint8:
+            return stored.to(torch.float32).div_(255.0)
+        return stored.to(torch.float32)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict)
+
+
+def make_replay(
+    capacity: int,
+    batch_size: int,
+    device: torch.device | str = "cpu",
+    depth_dtype: str = "uint8",
+    depth_keys: Sequence = DEPTH_KEYS,
+) -> TensorDictReplayBuffer:
+    """Replay of ``capacity`` transitions on ``device``; ``sample()`` returns ``batch_size``.
+
+    Stored entries are TensorDicts with (at least) ``depth``, ``state``, ``action`` and
+    ``("next", ·)`` for ``depth``, ``state``, ``reward``, ``done``, ``terminated``. The storage
+    is allocated on the first ``extend`` (lazily, from the first batch's shapes).
+    """
+    if capacity <= 0 or batch_size <= 0:
+        raise ValueError(f"capacity={capacity} and batch_size={batch_size} must be > 0")
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity, device=torch.device(device)),
+        sampler=RandomSampler(),
+        batch_size=batch_size,
+        transform=QuantizeDepth(depth_dtype, depth_keys),
+    )
+
+
+def bytes_per_transition(replay: TensorDictReplayBuffer) -> int:
+    """Bytes one stored transition occupies, measured from the allocated storage."""
+    storage = replay._storage
+    if not storage.initialized:
+        raise RuntimeError("the replay's storage is allocated on the first extend(); "
+                           "add data before measuring it")
+    total = sum(t.numel() * t.element_size()
+                for t in storage._storage.values(include_nested=True, leaves_only=True))
+    return total // storage.max_size
