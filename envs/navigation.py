@@ -1,0 +1,312 @@
+"""ForestNavEnv: the batched forest-navigation task of the paper (§3.1-3.2, §4.1) as a TorchRL
+``EnvBase`` with ``batch_size=[N]`` on one device (SPEC §3).
+
+Keys (N envs; every entry is produced by ``reset`` and by ``step``)::
+
+    depth                   (N, 4, 120, 160) float32  the 4 most recent depth frames, oldest
+                                                      first, normalised by normalize_depth
+    state                   (N, 9) float32   [goal in body frame (3), body velocity (3),
+                                              body acceleration (3)]  (paper §3.2.1)
+    action                  (N, 4) in [-1, 1]  (vx, vy, vz, yaw_rate), envs/dynamics.py
+    reward                  (N, 1) float32   sum of the named terms below
+    ("reward_terms", name)  (N, 1) float32   name in progress, time, blind, goal, crash
+    done / terminated / truncated (N, 1) bool  terminated = success | crash; truncated = timeout
+    ("episode", k)          (N, 1) float32   running statistics of the current episode, final
+                                              at the step where done is True; k in EPISODE_KEYS
+
+Episode statistics: ``success``, ``crash``, ``timeout`` (1.0 at the ending step, else 0),
+``start_goal_distance`` (m), ``path_length`` (m flown), ``flight_time`` (s, length * dt),
+``mean_speed`` (path_length / flight_time, m/s), ``max_speed`` (largest speed seen, m/s),
+``return`` (sum of rewards) and ``length`` (steps). They are the inputs of SPEC §7's metrics.
+
+Timing (paper §4.1): control at 1/dt = 20 Hz; the camera runs at 10 Hz on a clock shared by all
+envs (a new frame at every ``depth_period``-th step of the env's lifetime, whatever the episode
+boundaries, as a real camera would); between frames the last one stays in the stack. A reset env
+renders its start view at once and fills its stack with it.
+
+Termination (SPEC §3): success ``||g|| < success_radius``; crash when ``scene.clearance(pos) <
+safety_distance``, the altitude leaves [min_altitude, max_altitude] or |x|, |y| exceed the forest
+half extent + boundary_margin (a crash that is also within the success radius counts as a crash);
+timeout (truncated only) at ``max_steps``.
+
+Host syncs: the step path has none except the action check (``validate_actions``, on by
+default). Partial resets are masked tensor ops; only forest regeneration
+(``regenerate_forest_on_reset``) needs the reset indices on the host.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from . import dynamics as dyn
+from .camera import DepthCamera
+from .forest import ForestConfig, generate_forest
+from .geometry import quat_rotate_inverse
+from .nav_config import NavConfig
+from .noise import GaussianNoise, NoiseConfig
+from .rewards import REWARD_TERMS, blind_flight, camera_half_fovs, reward_terms
+from .scene import Scene
+
+__all__ = ["EPISODE_KEYS", "ForestNavEnv", "NavConfig", "normalize_depth"]
+
+EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_length", "flight_time",
+                "mean_speed", "max_speed", "return", "length")
+
+
+def normalize_depth(depth: torch.Tensor, far: float) -> torch.Tensor:
+    """Network input normalisation (SPEC §2), the one place it happens: ``depth / far`` in [0, 1]."""
+    return (depth / far).clamp_(0.0, 1.0)
+
+
+class ForestNavEnv(EnvBase):
+    """Fly from home to a goal 20 m away through a forest, from depth images (paper §3.1).
+
+    Args:
+        num_envs: N, the batch size.
+        density: forest density, a name of ``sacfae.envs.DENSITIES`` or obstacles per m².
+        device: torch device of every tensor (the scene and renderer live there too).
+        seed: seeds the env's generator (forests, goals, noise); see :meth:`_set_seed`.
+        preset: a :data:`sacfae.envs.nav_config.PRESETS` name the overrides start from.
+        **config: :class:`NavConfig` fields; unknown keys raise ``ValueError``.
+    """
+
+    batch_locked = True
+
+    def __init__(self, num_envs: int = 1, density: str | float = "medium", device="cpu", seed: int = 0,
+                 preset: str = "paper", **config):
+        if not (isinstance(num_envs, int) and num_envs >= 1):
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        self.config = NavConfig.from_preset(preset, **config)
+        cfg = self.config
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.num_envs = num_envs
+        self.density = density
+        self.forest_config = ForestConfig(**{"density": density, **cfg.forest})
+        self._dyn = cfg.dynamics_params()
+        self._limit_xy = self.forest_config.half_extent + cfg.boundary_margin
+        self._make_spec()
+        self._set_seed(seed)
+
+    # ------------------------------------------------------------------ specs
+
+    def _make_spec(self) -> None:
+        cfg, n = self.config, self.num_envs
+        scalar = lambda: Unbounded(shape=(n, 1), dtype=torch.float32, device=self.device)  # noqa: E731
+        self.observation_spec = Composite(
+            depth=Bounded(0.0, 1.0, shape=(n, cfg.frame_stack, cfg.height, cfg.width), dtype=torch.float32,
+                          device=self.device),
+            state=Unbounded(shape=(n, 9), dtype=torch.float32, device=self.device),
+            reward_terms=Composite({k: scalar() for k in REWARD_TERMS}, shape=(n,), device=self.device),
+            episode=Composite({k: scalar() for k in EPISODE_KEYS}, shape=(n,), device=self.device),
+            shape=(n,), device=self.device,
+        )
+        self.action_spec = Bounded(-1.0, 1.0, shape=(n, 4), dtype=torch.float32, device=self.device)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=self.device)
+        flag = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,),
+                                   device=self.device)
+
+    # ------------------------------------------------------------------ seeding and scene
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Seed everything random in the env and redraw every env's forest.
+
+        Goals, initial headings and sensor noise draw from ``self.rng`` on the env device; forests
+        from a CPU generator (so the same seed gives the same forests on every device,
+        envs/forest.py). ``None`` means seed 0: seeds never come from the clock.
+        """
+        seed = 0 if seed is None else int(seed)
+        self.rng = torch.Generator(device=self.device).manual_seed(seed)
+        self.forest_rng = torch.Generator(device="cpu").manual_seed(seed)
+        geoms = generate_forest(self.num_envs, self.forest_config, self.forest_rng, device=self.device)
+        if getattr(self, "scene", None) is None:
+            self.scene = Scene.from_geoms(**geoms, device=self.device)
+            self._make_camera()
+        else:
+            self.scene.set_geoms(torch.arange(self.num_envs, device=self.device), **geoms)
+        self._state = None  # the next reset must be a full one
+
+    def _make_camera(self) -> None:
+        cfg = self.config
+        noise = NoiseConfig(variance=cfg.depth_noise_variance, range_std_ratio=cfg.depth_noise_range_std_ratio,
+                            dropout=cfg.depth_dropout)
+        noisy = noise.variance > 0 or noise.range_std_ratio > 0 or noise.dropout > 0
+        # validate=False: the poses come from the dynamics of checked actions (no per-step sync).
+        self.camera = DepthCamera(self.scene, width=cfg.width, height=cfg.height, hfov_deg=cfg.hfov_deg,
+                                  near=cfg.near, far=cfg.far, noise=GaussianNoise(noise) if noisy else None,
+                                  validate=False)
+        self._half_hfov, self._half_vfov = camera_half_fovs(cfg.width, cfg.height, self.camera.fx, self.camera.fy)
+        self._depth_buf = torch.empty(self.num_envs, cfg.height, cfg.width, device=self.device)
+
+    def _render(self, drone: dyn.DroneState) -> torch.Tensor:
+        """Normalised depth ``(N, H, W)`` from the camera at the body origin (SPEC §2)."""
+        quat = dyn.attitude_quat(drone, self.config.camera_tilt)
+        depth = self.camera.render(drone.pos, quat, generator=self.rng, out=self._depth_buf)
+        return normalize_depth(depth, self.config.far)
+
+    # ------------------------------------------------------------------ reset
+
+    def _draw_episode_starts(self):
+        """Home poses and goals for all N envs (drawn for all, used where reset: fixed shapes keep
+        the random stream independent of which envs reset)."""
+        cfg, n, dev = self.config, self.num_envs, self.device
+        k = cfg.goal_candidates
+        bearing = torch.rand(n, k, generator=self.rng, device=dev) * (2 * math.pi)
+        yaw_draw = (torch.rand(n, generator=self.rng, device=dev) * 2 - 1) * math.pi
+        home = torch.tensor([0.0, 0.0, cfg.altitude], device=dev).expand(n, 3)
+        cand = torch.stack([cfg.goal_radius * torch.cos(bearing), cfg.goal_radius * torch.sin(bearing),
+                            torch.full_like(bearing, cfg.altitude)], dim=-1)  # (N, K, 3)
+        if cfg.regenerate_forest_on_reset:
+            goal = cand[:, 0]  # the new forest keeps out a disc around it
+        else:
+            clear = torch.stack([self.scene.clearance(cand[:, j].contiguous()) for j in range(k)], dim=1)
+            ok = clear >= cfg.goal_min_clearance
+            # First acceptable candidate; if none is, the clearest one.
+            pick = torch.where(ok.any(1), ok.to(torch.int8).argmax(1), clear.argmax(1))
+            goal = cand[torch.arange(n, device=dev), pick]
+        if cfg.initial_yaw == "zero":
+            yaw = torch.zeros(n, device=dev)
+        elif cfg.initial_yaw == "random":
+            yaw = yaw_draw
+        else:
+            yaw = torch.atan2(goal[:, 1] - home[:, 1], goal[:, 0] - home[:, 0])
+        return home, yaw, goal
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        n, dev, cfg = self.num_envs, self.device, self.config
+        full = self._state is None or tensordict is None or "_reset" not in tensordict.keys()
+        if full:
+            mask = torch.ones(n, dtype=torch.bool, device=dev)
+        else:
+            mask = tensordict.get("_reset").reshape(n).to(dev)
+        home, yaw, goal = self._draw_episode_starts()
+        if cfg.regenerate_forest_on_reset:
+            ids = mask.nonzero().squeeze(1)
+            if ids.numel():
+                geoms = generate_forest(ids.numel(), self.forest_config, self.forest_rng, device=dev,
+                                        home_xy=home[ids, :2], goal_xy=goal[ids, :2])
+                self.scene.set_geoms(ids, **geoms)
+        fresh = dyn.DroneState.at_rest(home, yaw, cfg.latency_steps)
+        if full:
+            self._state = {"drone": fresh, "goal": goal.clone()}
+            s = self._state
+            s["stack"] = torch.zeros(n, cfg.frame_stack, cfg.height, cfg.width, device=dev)
+            for key in ("start_dist", "dist", "path", "max_speed", "ret"):
+                s[key] = torch.zeros(n, device=dev)
+            s["steps"] = torch.zeros(n, dtype=torch.int64, device=dev)
+            self._clock = 0
+        s = self._state
+        s["drone"] = s["drone"].where(mask, fresh)
+        s["goal"] = torch.where(mask[:, None], goal, s["goal"])
+        dist0 = (s["goal"] - s["drone"].pos).norm(dim=-1)
+        s["start_dist"] = torch.where(mask, dist0, s["start_dist"])
+        s["dist"] = torch.where(mask, dist0, s["dist"])
+        zero = torch.zeros(n, device=dev)
+        for key in ("path", "max_speed", "ret"):
+            s[key] = torch.where(mask, zero, s[key])
+        s["steps"] = torch.where(mask, torch.zeros_like(s["steps"]), s["steps"])
+        frame = self._render(s["drone"])
+        filled = frame[:, None].expand_as(s["stack"])
+        s["stack"] = torch.where(mask[:, None, None, None], filled, s["stack"])
+
+        flags = torch.zeros(n, 1, dtype=torch.bool, device=dev)
+        out = self._observation()
+        out.update({
+            "reward_terms": TensorDict({k: torch.zeros(n, 1, device=dev) for k in REWARD_TERMS}, [n]),
+            "episode": self._episode_stats(flags, flags, flags),
+            "done": flags, "terminated": flags.clone(), "truncated": flags.clone(),
+        })
+        return out
+
+    # ------------------------------------------------------------------ step
+
+    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        if self.config.validate_actions:
+            if not bool(torch.isfinite(action).all()):
+                bad = action[~torch.isfinite(action).all(-1)][0].tolist()
+                raise ValueError(f"ForestNavEnv got a non-finite action {bad}; actions must be finite "
+                                 "values in [-1, 1]")
+            if not self.config.clip_actions and bool((action.abs() > 1.0).any()):
+                bad = action[(action.abs() > 1.0).any(-1)][0].tolist()
+                raise ValueError(f"ForestNavEnv got an action outside [-1, 1]: {bad}; pass values in "
+                                 "[-1, 1] or construct the env with clip_actions=True")
+        if self.config.clip_actions:
+            action = action.clamp(-1.0, 1.0)
+        return action
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        cfg, s = self.config, self._state
+        if s is None:
+            raise RuntimeError("ForestNavEnv.step called before reset (or after set_seed): call env.reset() first")
+        action = self._check_action(tensordict.get("action").to(self.device, torch.float32))
+        prev_pos = s["drone"].pos
+        drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, self._dyn), self._dyn)
+        s["drone"] = drone
+        s["steps"] = s["steps"] + 1
+        dist = (s["goal"] - drone.pos).norm(dim=-1)
+        speed = drone.vel.norm(dim=-1)
+
+        pos = drone.pos
+        clearance = self.scene.clearance(pos)
+        crash = ((clearance < cfg.safety_distance) | (pos[:, 2] < cfg.min_altitude)
+                 | (pos[:, 2] > cfg.max_altitude) | (pos[:, :2].abs() > self._limit_xy).any(-1))
+        success = (dist < cfg.success_radius) & ~crash
+        timeout = (s["steps"] >= cfg.max_steps) & ~success & ~crash
+
+        cam_quat = dyn.attitude_quat(drone, cfg.camera_tilt)
+        blind = blind_flight(quat_rotate_inverse(cam_quat, drone.vel), self._half_hfov, self._half_vfov,
+                             cfg.blind_speed_threshold)
+        terms = reward_terms(s["dist"], dist, s["start_dist"], blind, success, crash,
+                             goal_reward=cfg.goal_reward, alpha=cfg.alpha, beta=cfg.beta,
+                             max_steps=cfg.max_steps)
+        reward = sum(terms.values())
+        s["dist"] = dist
+        s["path"] = s["path"] + (pos - prev_pos).norm(dim=-1)
+        s["max_speed"] = torch.maximum(s["max_speed"], speed)
+        s["ret"] = s["ret"] + reward
+
+        self._clock += 1
+        new_frame = self._clock % cfg.depth_period == 0
+        if new_frame or cfg.stack_every_step:
+            frame = self._render(drone)[:, None] if new_frame else s["stack"][:, -1:]
+            s["stack"] = torch.cat([s["stack"][:, 1:], frame], dim=1)
+
+        n = self.num_envs
+        terminated = (success | crash)[:, None]
+        truncated = timeout[:, None]
+        out = self._observation()
+        out.update({
+            "reward": reward[:, None],
+            "reward_terms": TensorDict({k: v[:, None] for k, v in terms.items()}, [n]),
+            "episode": self._episode_stats(success[:, None], crash[:, None], truncated),
+            "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
+        })
+        return out
+
+    # ------------------------------------------------------------------ outputs
+
+    def _observation(self) -> TensorDict:
+        s = self._state
+        drone = s["drone"]
+        goal_body = dyn.world_to_body(drone.yaw, s["goal"] - drone.pos)
+        state = torch.cat([goal_body, dyn.world_to_body(drone.yaw, drone.vel),
+                           dyn.world_to_body(drone.yaw, drone.acc)], dim=-1)
+        return TensorDict({"depth": s["stack"], "state": state}, batch_size=[self.num_envs], device=self.device)
+
+    def _episode_stats(self, success, crash, timeout) -> TensorDict:
+        s = self._state
+        steps = s["steps"].to(torch.float32)
+        flight_time = steps * self.config.dt
+        stats = {
+            "success": success.float(), "crash": crash.float(), "timeout": timeout.float(),
+            "start_goal_distance": s["start_dist"][:, None], "path_length": s["path"][:, None],
+            "flight_time": flight_time[:, None],
+            "mean_speed": (s["path"] / flight_time.clamp_min(1e-9))[:, None],
+            "max_speed": s["max_speed"][:, None], "return": s["ret"][:, None], "length": steps[:, None],
+        }
+        return TensorDict(stats, batch_size=[self.num_envs], device=self.device)
