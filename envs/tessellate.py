@@ -6,7 +6,8 @@ which renders every primitive as a triangle mesh.
 
 Height fields follow MuJoCo's solid exactly as ``mj_rayHfield`` sees it: the elevation surface
 (two triangles per grid cell with MuJoCo's diagonal), four side walls from the base bottom
-``z = -size[3]`` up to the boundary elevation profile, and the bottom face.
+``z = -size[3]`` up to the boundary elevation profile, the bottom face, and the (internal) top
+face of the base box, which ``mj_rayHfield`` reports for rays starting inside the base.
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ def hfield_triangles(size, nrow: int, ncol: int, data) -> np.ndarray:
         qb[:, 2] = -base
         tris += [np.stack([p, q, qb], 1), np.stack([p, qb, pb], 1)]
     corners = np.array([[-sx, -sy, -base], [sx, -sy, -base], [sx, sy, -base], [-sx, sy, -base]])
+    tris.append(np.stack([corners[[0, 1, 2]], corners[[0, 2, 3]]]))
+    # The top face of MuJoCo's base box (z = 0): hidden under the elevation surface from outside,
+    # but mj_rayHfield reports it as the exit of a ray that starts inside the base box.
+    corners[:, 2] = 0.0
     tris.append(np.stack([corners[[0, 1, 2]], corners[[0, 2, 3]]]))
     return np.concatenate(tris, 0)
 
