@@ -1,0 +1,234 @@
+"""ForestNavEnv (envs/navigation.py): specs, terminations, partial resets, timing, seeding, input checks."""
+
+import math
+
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from sacfae.envs import ForestNavEnv, NavConfig
+from sacfae.envs.navigation import EPISODE_KEYS
+from sacfae.envs.rewards import REWARD_TERMS
+
+HOVER_VX = -1.0 + 2.0 * 0.6 / 3.6  # action a_x whose vx command is 0
+
+
+def hover(n, **cmd):
+    a = torch.zeros(n, 4)
+    a[:, 0] = HOVER_VX
+    for i, k in enumerate(("vx", "vy", "vz", "yaw")):
+        if k in cmd:
+            a[:, i] = cmd[k]
+    return a
+
+
+def step(env, td, action):
+    td = td.clone()
+    td["action"] = action
+    return env.step(td)["next"]
+
+
+@pytest.mark.parametrize("n", [1, 8])
+def test_check_env_specs(n):
+    env = ForestNavEnv(num_envs=n, density="simple", seed=0, max_steps=20)
+    check_env_specs(env, seed=0)
+    spec = env.observation_spec
+    assert spec["depth"].shape == (n, 4, 120, 160) and spec["state"].shape == (n, 9)
+    assert env.action_spec.shape == (n, 4)
+    assert set(spec["reward_terms"].keys()) == set(REWARD_TERMS)
+    assert set(spec["episode"].keys()) == set(EPISODE_KEYS)
+
+
+def test_reset_observation_and_reward_sum():
+    env = ForestNavEnv(num_envs=3, density=0.0, seed=0, preset="oracle", initial_yaw="goal")
+    td = env.reset()
+    depth, state = td["depth"], td["state"]
+    assert depth.dtype == torch.float32 and 0 <= depth.min() and depth.max() <= 1
+    assert torch.equal(depth[:, 0], depth[:, 3])  # stack filled with the first frame
+    # Facing the goal: it lies 20 m straight ahead in the body frame; at rest.
+    torch.testing.assert_close(state[:, :3], torch.tensor([[20.0, 0.0, 0.0]] * 3), atol=1e-4, rtol=0)
+    assert torch.equal(state[:, 3:], torch.zeros(3, 6))
+    out = step(env, td, hover(3, vx=1.0))
+    total = sum(out["reward_terms", k] for k in REWARD_TERMS)
+    torch.testing.assert_close(out["reward"], total)
+    torch.testing.assert_close(out["reward_terms", "time"], torch.full((3, 1), -0.005))
+    # Flying straight at the goal: progress = 20 * (decrease of distance) / 20.
+    dx = env._state["drone"].pos - torch.tensor([0.0, 0.0, 2.0])
+    torch.testing.assert_close(out["reward_terms", "progress"][:, 0], dx.norm(dim=-1), atol=1e-4, rtol=0)
+
+
+def test_success_terminates_with_goal_reward():
+    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, preset="oracle")
+    td = env.reset()
+    env._state["goal"][0] = env._state["drone"].pos[0] + torch.tensor([0.5, 0.0, 0.0])
+    out = step(env, td, hover(2))
+    assert out["terminated"].squeeze(1).tolist() == [True, False]
+    assert out["done"].squeeze(1).tolist() == [True, False]
+    assert out["truncated"].any().item() is False
+    assert out["reward_terms", "goal"].squeeze(1).tolist() == [20.0, 0.0]
+    assert out["episode", "success"].squeeze(1).tolist() == [1.0, 0.0]
+    assert out["episode", "length"].squeeze(1).tolist() == [1.0, 1.0]
+
+
+def test_crash_on_obstacle_clearance():
+    env = ForestNavEnv(num_envs=1, density="simple", seed=0, preset="oracle")
+    td = env.reset()
+    scene = env.scene
+    trunks = (scene.geom_type[0] == 5).nonzero().squeeze(1)  # mjGEOM_CYLINDER
+    g = int(trunks[0])
+    centre, radius = scene.geom_pos[0, g], float(scene.geom_size[0, g, 0])
+    env._state["drone"].pos[0, :2] = centre[:2] + torch.tensor([radius + 0.2, 0.0])
+    out = step(env, td, hover(1))
+    assert out["terminated"].item() and out["episode", "crash"].item() == 1.0
+    assert out["reward_terms", "crash"].item() == -20.0
+
+
+def test_crash_leaving_flight_volume():
+    env = ForestNavEnv(num_envs=3, density=0.0, seed=0, preset="oracle")
+    td = env.reset()
+    limit = env.forest_config.half_extent + env.config.boundary_margin
+    env._state["drone"].pos[1, 0] = limit - 0.001  # leaves sideways
+    env._state["drone"].pos[2, 2] = 4.999 # leaves through the ceiling
+    action = hover(3, vx=1.0)
+    action[2, 2] = 1.0
+    out = step(env, td, action)
+    assert out["episode", "crash"].squeeze(1).tolist() == [0.0, 1.0, 1.0]
+    # Descending at 2 m/s from 2 m ends below the 0.3 m floor (clearance to the ground crashes first).
+    td = env.reset()
+    for _ in range(40):
+        td = step(env, td, hover(3, vz=-1.0))
+        if td["done"].all():
+            break
+    assert td["episode", "crash"].squeeze(1).tolist() == [1.0, 1.0, 1.0]
+    assert (env._state["drone"].pos[:, 2] < 2.0 * 0.3 + 0.3).all()
+
+
+def test_timeout_truncates_without_terminating():
+    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, max_steps=3)
+    td = env.reset()
+    for i in range(3):
+        td = step(env, td, hover(2))
+        assert td["done"].any().item() is (i == 2)
+    assert td["truncated"].all() and not td["terminated"].any()
+    assert td["episode", "timeout"].squeeze(1).tolist() == [1.0, 1.0]
+    torch.testing.assert_close(td["episode", "flight_time"], torch.full((2, 1), 0.15))
+
+
+def test_episode_statistics():
+    env = ForestNavEnv(num_envs=1, density=0.0, seed=0, preset="oracle", max_steps=10)
+    td = env.reset()
+    positions = [env._state["drone"].pos.clone()]
+    for _ in range(10):
+        td = step(env, td, hover(1, vx=1.0))
+        positions.append(env._state["drone"].pos.clone())
+    path = sum((b - a).norm() for a, b in zip(positions, positions[1:]))
+    ep = td["episode"]
+    torch.testing.assert_close(ep["path_length"].squeeze(), path)
+    torch.testing.assert_close(ep["mean_speed"].squeeze(), path / 0.5)
+    torch.testing.assert_close(ep["max_speed"].squeeze(), env._state["drone"].vel.norm())
+    torch.testing.assert_close(ep["start_goal_distance"].squeeze(), torch.tensor(20.0))
+    assert ep["length"].item() == 10.0
+
+
+def test_depth_timing_new_frame_every_second_step():
+    env = ForestNavEnv(num_envs=1, density=0.0, seed=0, preset="oracle")
+    td = env.reset()
+    stacks = [td["depth"]]
+    for _ in range(4):
+        td = step(env, td, hover(1, vz=1.0))  # climbing: the ground recedes in every frame
+        stacks.append(td["depth"])
+    assert torch.equal(stacks[1], stacks[0])  # step 1: no new frame
+    assert torch.equal(stacks[2][:, :3], stacks[1][:, 1:])  # step 2: shifted in a new one
+    assert not torch.equal(stacks[2][:, 3], stacks[1][:, 3])
+    assert torch.equal(stacks[3], stacks[2])
+    assert torch.equal(stacks[4][:, :3], stacks[3][:, 1:])
+    assert not torch.equal(stacks[4][:, 3], stacks[3][:, 3])
+
+
+def test_partial_reset_leaves_other_envs_untouched():
+    env = ForestNavEnv(num_envs=4, density="simple", seed=0)
+    td = env.reset()
+    for _ in range(3):
+        td = step(env, td, hover(4, vx=0.5))
+    before = {k: v.clone() for k, v in env._state.items() if isinstance(v, torch.Tensor)}
+    pos_before = env._state["drone"].pos.clone()
+    td["_reset"] = torch.tensor([[True], [False], [False], [True]])
+    out = env.reset(td)
+    keep, reset = [1, 2], [0, 3]
+    for key in ("goal", "stack", "dist", "path", "steps"):
+        torch.testing.assert_close(env._state[key][keep], before[key][keep])
+    torch.testing.assert_close(env._state["drone"].pos[keep], pos_before[keep])
+    torch.testing.assert_close(out["depth"][keep], td["depth"][keep])
+    torch.testing.assert_close(out["state"][keep], td["state"][keep])
+    torch.testing.assert_close(env._state["drone"].pos[reset], torch.tensor([[0.0, 0.0, 2.0]] * 2))
+    assert env._state["steps"][reset].tolist() == [0, 0]
+    goal_r = env._state["goal"][reset]
+    torch.testing.assert_close(goal_r[:, :2].norm(dim=-1), torch.full((2,), 20.0))
+
+
+def test_regenerate_forest_on_reset_only_for_reset_envs():
+    env = ForestNavEnv(num_envs=3, density="simple", seed=0, regenerate_forest_on_reset=True)
+    td = env.reset()
+    before = env.scene.geom_pos.clone()
+    td["_reset"] = torch.tensor([[False], [True], [False]])
+    env.reset(td)
+    after = env.scene.geom_pos
+    assert torch.equal(after[[0, 2]], before[[0, 2]])
+    assert not torch.equal(after[1], before[1])
+    # The new forest keeps its obstacles off the new goal.
+    goal = env._state["goal"][1:2]
+    assert env.scene.clearance(torch.cat([goal, goal, goal]))[1] > 1.0
+
+
+def _rollout(seed, actions):
+    env = ForestNavEnv(num_envs=2, density="simple", seed=seed)
+    td = env.reset()
+    outs = [td["depth"].clone(), td["state"].clone()]
+    for a in actions:
+        td = step(env, td, a)
+        outs += [td["depth"].clone(), td["state"].clone(), td["reward"].clone()]
+    return env, outs
+
+
+def test_same_seed_same_forest_goals_noise_and_trajectory():
+    g = torch.Generator().manual_seed(0)
+    actions = [torch.rand(2, 4, generator=g) * 2 - 1 for _ in range(4)]
+    env_a, a = _rollout(7, actions)
+    env_b, b = _rollout(7, actions)
+    env_c, c = _rollout(8, actions)
+    assert torch.equal(env_a.scene.geom_pos, env_b.scene.geom_pos)
+    assert all(torch.equal(x, y) for x, y in zip(a, b))
+    assert not torch.equal(env_a.scene.geom_pos, env_c.scene.geom_pos)
+    assert not torch.equal(a[1], c[1])  # different goal
+    # set_seed reproduces the construction seed's forest.
+    env_c.set_seed(7)
+    assert torch.equal(env_c.scene.geom_pos, env_a.scene.geom_pos)
+
+
+def test_bad_actions_rejected_or_clipped():
+    env = ForestNavEnv(num_envs=2, density=0.0, seed=0)
+    td = env.reset()
+    bad = hover(2)
+    bad[1, 2] = float("nan")
+    with pytest.raises(ValueError, match="non-finite"):
+        step(env, td, bad)
+    with pytest.raises(ValueError, match=r"outside \[-1, 1\].*clip_actions=True"):
+        step(env, td, hover(2, vx=1.5))
+    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, clip_actions=True)
+    td = env.reset()
+    step(env, td, hover(2, vx=1.5))
+    torch.testing.assert_close(env._state["drone"].vel[:, 0], torch.full((2,), min(3.0 * (1 - math.exp(-0.2)), 6.0 * 0.05)))  # acceleration-limited
+
+
+def test_config_keys_and_presets_checked():
+    with pytest.raises(ValueError, match="unknown NavConfig key.*'max_step'.*accepted keys.*max_steps"):
+        ForestNavEnv(num_envs=1, max_step=10)
+    with pytest.raises(ValueError, match="unknown NavConfig preset 'fast'.*oracle"):
+        ForestNavEnv(num_envs=1, preset="fast")
+    with pytest.raises(ValueError, match="initial_yaw"):
+        NavConfig(initial_yaw="north")
+    with pytest.raises(ValueError, match="unknown forest density"):
+        ForestNavEnv(num_envs=1, density="dense")
+    assert NavConfig.from_preset("oracle").depth_noise_variance == 0.0
+    env = ForestNavEnv(num_envs=1, density=0.0, preset="realistic", max_steps=9)
+    assert env.config.latency_steps == 1 and env.config.camera_tilt and env.config.max_steps == 9
