@@ -39,7 +39,10 @@ _SIZE_USED = {render.GEOM_SPHERE: 1, render.GEOM_CAPSULE: 2, render.GEOM_CYLINDE
 
 
 def _torch_device(device) -> torch.device:
-    dev = torch.device(device)
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"device must be 'cpu' or a CUDA device, got {device!r}") from err
     if dev.type == "cuda" and dev.index is None:
         dev = torch.device("cuda", torch.cuda.current_device())
     if dev.type not in ("cpu", "cuda"):
