@@ -166,15 +166,25 @@ def test_obstacle_kinds_are_shaped_as_documented():
     assert (t[:, rocks][on] == BOX).any() and (t[:, rocks][on] == ELLIPSOID).any()
 
 
-def test_device_argument_and_non_cpu_generator_rule():
+def test_device_argument_places_the_tensors():
     config = ForestConfig(density="simple")
     cpu = generate_forest(2, config, torch.Generator().manual_seed(0), device="cpu")
     meta = generate_forest(2, config, torch.Generator().manual_seed(0), device="meta")
     assert meta["geom_pos"].device.type == "meta" and meta["geom_pos"].shape == cpu["geom_pos"].shape
-    if torch.cuda.is_available():
-        cuda = generate_forest(2, config, torch.Generator().manual_seed(0), device="cuda")
-        for key in KEYS:
-            assert torch.equal(cuda[key].cpu(), cpu[key])
+
+
+@pytest.mark.gpu
+def test_same_seed_same_forest_on_cuda_and_cpu():
+    config = ForestConfig(density="complex")
+    cpu = generate_forest(3, config, torch.Generator().manual_seed(0), device="cpu", goal_xy=(20.0, 0.0))
+    cuda = generate_forest(3, config, torch.Generator().manual_seed(0), device="cuda",
+                           goal_xy=torch.tensor([20.0, 0.0], device="cuda"))
+    for key in KEYS:
+        assert cuda[key].device.type == "cuda" and torch.equal(cuda[key].cpu(), cpu[key]), key
+    # A CUDA generator is accepted (it seeds a CPU one): reproducible for the same CUDA seed.
+    a = generate_forest(1, config, torch.Generator(device="cuda").manual_seed(4), device="cuda")
+    b = generate_forest(1, config, torch.Generator(device="cuda").manual_seed(4), device="cuda")
+    assert torch.equal(a["geom_pos"], b["geom_pos"])
 
 
 def test_bad_inputs_raise_naming_accepted_values():
