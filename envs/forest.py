@@ -83,7 +83,7 @@ class ForestConfig:
     resample_rounds: int = 8
     """Redraws of an obstacle centre inside a keep-out disc before the obstacle is disabled."""
     kind_fractions: dict[str, float] = field(default_factory=_default_fractions)
-    """Share of each kind in :data:`OBSTACLE_KINDS`; non-negative, summing to 1."""
+    """Share of each kind in :data:`OBSTACLE_KINDS`; non-negative, summing to 1 (a missing kind: 0)."""
     trunk_radius: tuple[float, float] = (0.15, 0.45)
     """Trunk cylinder radius (m)."""
     trunk_height: tuple[float, float] = (8.0, 16.0)
@@ -119,9 +119,8 @@ class ForestConfig:
 
     def __post_init__(self) -> None:
         _ = self.density_per_m2  # raises on an unknown name or a bad number
-        for name in ("half_extent",):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"ForestConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.half_extent > 0:
+            raise ValueError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
         for name in ("keep_out_radius", "ground_half_size", "colour_jitter"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -347,8 +346,9 @@ def generate_forest(
     blocks = []
     if config.ground_plane:
         shape = (num_envs, 1)
+        half = config.ground_half_size
         ground = _block(torch.full(shape, _PLANE), torch.zeros(*shape, 3), torch.eye(3).expand(*shape, 3, 3),
-                        torch.tensor([config.ground_half_size, config.ground_half_size, _GROUND_GRID]).expand(*shape, 3),
+                        torch.tensor([half, half, _GROUND_GRID]).expand(*shape, 3),
                         torch.tensor(_COLOURS["ground"]).expand(*shape, 4))
         blocks.append((ground, torch.ones(shape, dtype=torch.bool)))
     for kind, n in forest_obstacle_counts(config).items():

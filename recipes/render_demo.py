@@ -166,7 +166,8 @@ def draw_map(ax, scene: Scene, config: ForestConfig, nav: NavConfig, home: np.nd
     proxies = [patches.Patch(facecolor=(0.4, 0.27, 0.16), edgecolor="black", label="obstacle footprint"),
                patches.Patch(facecolor=(0.2, 0.45, 0.18, 0.18), edgecolor=(0.2, 0.45, 0.18, 0.5),
                              label=f"canopy (above {nav.max_altitude:g} m ceiling)"),
-               patches.Patch(fill=False, edgecolor="0.25", ls=":", label=f"keep-out (r = {config.keep_out_radius:g} m)"),
+               patches.Patch(fill=False, edgecolor="0.25", ls=":",
+                             label=f"keep-out (r = {config.keep_out_radius:g} m)"),
                patches.Patch(facecolor=(0.5, 0.5, 0.5, 0.1), edgecolor="0.3", label=f"camera FOV to {camera.far:g} m")]
     margin = 1.0
     ax.set_xlim(-h - margin, h + margin)
