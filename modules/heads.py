@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import torch
 from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
+from torchrl.data import Bounded
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 
 from .measurement import MeasurementEncoder
@@ -42,13 +43,13 @@ def action_bounds(action_spec) -> tuple[torch.Tensor, torch.Tensor]:
 
     A batched env's spec has shape (N, action_dim); its rows must agree (a policy has one set of
     bounds), and one row is returned so the bounds broadcast against any batch."""
-    space = getattr(action_spec, "space", None)
-    if space is None or not hasattr(space, "low") or not hasattr(space, "high"):
+    # Unbounded specs also carry a box (of +-float max), so test the type, not the attributes.
+    if not isinstance(action_spec, Bounded):
         raise TypeError(
             f"make_actor needs a bounded action spec (torchrl.data.Bounded) for TanhNormal's "
             f"low/high, got {type(action_spec).__name__}"
         )
-    low, high = space.low, space.high
+    low, high = action_spec.space.low, action_spec.space.high
     if low.dim() == 0:
         raise ValueError(f"action spec has no action dimension (shape {tuple(low.shape)})")
     dim = low.shape[-1]
