@@ -29,6 +29,9 @@ safety_distance``, the altitude leaves [min_altitude, max_altitude] or |x|, |y| 
 half extent + boundary_margin (a crash that is also within the success radius counts as a crash);
 timeout (truncated only) at ``max_steps``.
 
+Read-only views for recorders and plots: ``env.drone`` (DroneState: pos, vel, acc, yaw, ...),
+``env.goal`` (N, 3), ``env.camera_quat`` (N, 4), ``env.scene`` (geometry), ``env.config``.
+
 Host syncs: the step path has none except the action check (``validate_actions``, on by
 default). Partial resets are masked tensor ops; only forest regeneration
 (``regenerate_forest_on_reset``) needs the reset indices on the host.
@@ -91,6 +94,29 @@ class ForestNavEnv(EnvBase):
         self._limit_xy = self.forest_config.half_extent + cfg.boundary_margin
         self._make_spec()
         self._set_seed(seed)
+
+    # ------------------------------------------------------------------ read-only views
+
+    @property
+    def drone(self) -> dyn.DroneState:
+        """The current :class:`~sacfae.envs.dynamics.DroneState` of all N drones (world frame)."""
+        self._require_reset()
+        return self._state["drone"]
+
+    @property
+    def goal(self) -> torch.Tensor:
+        """World goal positions ``(N, 3)`` of the current episodes."""
+        self._require_reset()
+        return self._state["goal"]
+
+    @property
+    def camera_quat(self) -> torch.Tensor:
+        """World camera attitudes ``(N, 4)`` wxyz (the camera sits at ``drone.pos``)."""
+        return dyn.attitude_quat(self.drone, self.config.camera_tilt)
+
+    def _require_reset(self) -> None:
+        if self._state is None:
+            raise RuntimeError("ForestNavEnv has no episode yet (new or re-seeded): call env.reset() first")
 
     # ------------------------------------------------------------------ specs
 
@@ -240,9 +266,8 @@ class ForestNavEnv(EnvBase):
         return action
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        self._require_reset()
         cfg, s = self.config, self._state
-        if s is None:
-            raise RuntimeError("ForestNavEnv.step called before reset (or after set_seed): call env.reset() first")
         action = self._check_action(tensordict.get("action").to(self.device, torch.float32))
         prev_pos = s["drone"].pos
         drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, self._dyn), self._dyn)
