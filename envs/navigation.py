@@ -22,7 +22,8 @@ Episode statistics: ``success``, ``crash``, ``timeout`` (1.0 at the ending step,
 Timing (paper §4.1): control at 1/dt = 20 Hz; the camera runs at 10 Hz on a clock shared by all
 envs (a new frame at every ``depth_period``-th step of the env's lifetime, whatever the episode
 boundaries, as a real camera would); between frames the last one stays in the stack. A reset env
-renders its start view at once and fills its stack with it.
+sees its start view at once and fills its stack with it (clean start views are cached per forest
+when the start pose is fixed, see ``_start_frames``).
 
 Termination (SPEC §3): success ``||g|| < success_radius``; crash when ``scene.clearance(pos) <
 safety_distance``, the altitude leaves [min_altitude, max_altitude] or |x|, |y| exceed the forest
@@ -92,6 +93,7 @@ class ForestNavEnv(EnvBase):
         self.forest_config = ForestConfig(**{"density": density, **cfg.forest})
         self._dyn = cfg.dynamics_params()
         self._limit_xy = self.forest_config.half_extent + cfg.boundary_margin
+        self._home = torch.tensor([0.0, 0.0, self.config.altitude], device=self.device).expand(num_envs, 3)
         self._make_spec()
         self._set_seed(seed)
 
@@ -156,24 +158,47 @@ class ForestNavEnv(EnvBase):
         else:
             self.scene.set_geoms(torch.arange(self.num_envs, device=self.device), **geoms)
         self._state = None  # the next reset must be a full one
+        self._start_cache = None
 
     def _make_camera(self) -> None:
         cfg = self.config
         noise = NoiseConfig(variance=cfg.depth_noise_variance, range_std_ratio=cfg.depth_noise_range_std_ratio,
                             dropout=cfg.depth_dropout)
         noisy = noise.variance > 0 or noise.range_std_ratio > 0 or noise.dropout > 0
+        # The env applies the noise itself (see _finish_frame), so the camera renders clean depth;
         # validate=False: the poses come from the dynamics of checked actions (no per-step sync).
+        self.noise = GaussianNoise(noise) if noisy else None
         self.camera = DepthCamera(self.scene, width=cfg.width, height=cfg.height, hfov_deg=cfg.hfov_deg,
-                                  near=cfg.near, far=cfg.far, noise=GaussianNoise(noise) if noisy else None,
-                                  validate=False)
+                                  near=cfg.near, far=cfg.far, noise=None, validate=False)
         self._half_hfov, self._half_vfov = camera_half_fovs(cfg.width, cfg.height, self.camera.fx, self.camera.fy)
         self._depth_buf = torch.empty(self.num_envs, cfg.height, cfg.width, device=self.device)
 
-    def _render(self, drone: dyn.DroneState) -> torch.Tensor:
-        """Normalised depth ``(N, H, W)`` from the camera at the body origin (SPEC §2)."""
-        quat = dyn.attitude_quat(drone, self.config.camera_tilt)
-        depth = self.camera.render(drone.pos, quat, generator=self.rng, out=self._depth_buf)
+    def _finish_frame(self, depth: torch.Tensor) -> torch.Tensor:
+        """Sensor noise (in metres, clipped to [near, far]; paper §4.1) then normalisation."""
+        if self.noise is not None:
+            self.noise.apply_(depth, self.config.near, self.config.far, self.rng)
         return normalize_depth(depth, self.config.far)
+
+    def _render(self, drone: dyn.DroneState) -> torch.Tensor:
+        """Normalised noisy depth ``(N, H, W)`` from the camera at the body origin (SPEC §2)."""
+        quat = dyn.attitude_quat(drone, self.config.camera_tilt)
+        return self._finish_frame(self.camera.render(drone.pos, quat, out=self._depth_buf))
+
+    def _start_frames(self, start: dyn.DroneState) -> torch.Tensor:
+        """Normalised depth of every env seen from its episode start pose ``start``.
+
+        The renderer draws all N envs at once, and with batched collection some env resets at
+        almost every step. When the start pose and the forest never change (heading "zero", no
+        forest regeneration) the clean start views are rendered once per forest and cached, so a
+        reset costs only the noise draw instead of a second full render.
+        """
+        cfg = self.config
+        if cfg.initial_yaw != "zero" or cfg.regenerate_forest_on_reset:
+            return self._render(start)
+        if self._start_cache is None:
+            quat = dyn.attitude_quat(start, cfg.camera_tilt)
+            self._start_cache = self.camera.render(start.pos, quat).clone()
+        return self._finish_frame(self._start_cache.clone())
 
     # ------------------------------------------------------------------ reset
 
@@ -184,7 +209,7 @@ class ForestNavEnv(EnvBase):
         k = cfg.goal_candidates
         bearing = torch.rand(n, k, generator=self.rng, device=dev) * (2 * math.pi)
         yaw_draw = (torch.rand(n, generator=self.rng, device=dev) * 2 - 1) * math.pi
-        home = torch.tensor([0.0, 0.0, cfg.altitude], device=dev).expand(n, 3)
+        home = self._home
         cand = torch.stack([cfg.goal_radius * torch.cos(bearing), cfg.goal_radius * torch.sin(bearing),
                             torch.full_like(bearing, cfg.altitude)], dim=-1)  # (N, K, 3)
         if cfg.regenerate_forest_on_reset:
@@ -236,7 +261,7 @@ class ForestNavEnv(EnvBase):
         for key in ("path", "max_speed", "ret"):
             s[key] = torch.where(mask, zero, s[key])
         s["steps"] = torch.where(mask, torch.zeros_like(s["steps"]), s["steps"])
-        frame = self._render(s["drone"])
+        frame = self._start_frames(fresh)
         filled = frame[:, None].expand_as(s["stack"])
         s["stack"] = torch.where(mask[:, None, None, None], filled, s["stack"])
 

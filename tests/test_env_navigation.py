@@ -232,3 +232,17 @@ def test_config_keys_and_presets_checked():
     assert NavConfig.from_preset("oracle").depth_noise_variance == 0.0
     env = ForestNavEnv(num_envs=1, density=0.0, preset="realistic", max_steps=9)
     assert env.config.latency_steps == 1 and env.config.camera_tilt and env.config.max_steps == 9
+
+
+def test_start_view_matches_a_fresh_render_after_partial_reset():
+    env = ForestNavEnv(num_envs=2, density="medium", seed=0, preset="oracle")
+    td = env.reset()
+    first = td["depth"].clone()
+    pos, quat = env.drone.pos.clone(), env.camera_quat.clone()
+    torch.testing.assert_close(first[:, -1], env.camera.render(pos, quat) / env.config.far)
+    for _ in range(4):
+        td = step(env, td, hover(2, vx=1.0, yaw=0.5))
+    td["_reset"] = torch.tensor([[False], [True]])
+    out = env.reset(td)
+    assert torch.equal(out["depth"][1], first[1])  # cached clean start view, oracle: no noise
+    assert not torch.equal(out["depth"][0], first[0])
