@@ -1,0 +1,251 @@
+"""Benchmark the Warp depth camera against three baselines on seeded forests (issue #2).
+
+Methods, all casting the same 160×120 z-depth rays from level cameras at flight altitude (1.5 m,
+random position in the forest, random yaw):
+
+  (a) warp-bvh   this renderer: analytic primitives in one grouped wp.Bvh (sacfae.envs.DepthCamera;
+                 CUDA-graph replay on GPU)
+  (b) mesh       Aerial-Gym style: each env's forest tessellated into its own wp.Mesh (primitives
+                 as 16-segment triangle meshes, the ground as two triangles), wp.mesh_query_ray
+  (c) brute      every primitive of the env tested per ray, no acceleration structure
+  (d) mujoco     mujoco.mj_multiRay on the CPU, one thread, on a sample of envs (rays/s only
+                 depends on the scene, so a sample gives the rate)
+
+Timing: one warm-up call (compiles/loads kernels, captures the graph), then ``--repeats`` timed
+calls each ended by ``wp.synchronize_device``; the table reports the median. rays/s counts
+N·H·W rays per call; frames/s counts N images per call; ``x(a)`` is the method's time over (a)'s;
+``agree`` the fraction of pixels within 1 mm of (a)'s image (brute force must give 1.000; the
+mesh baseline differs by its facets). ``--timer cpu`` times process CPU time instead of wall
+time (CPU only): fair per-core numbers when other jobs share the machine.
+
+    python recipes/bench_render.py                                  # CPU, small
+    python recipes/bench_render.py --device cuda --num-envs 1,64,256,1024,4096 --csv bench.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import time
+
+import mujoco
+import numpy as np
+import torch
+import warp as wp
+
+from sacfae.envs import DepthCamera, Scene
+from sacfae.envs.forest import ForestConfig
+from sacfae.envs.geometry import quat_to_matrix
+from sacfae.envs.render import GEOM_PLANE, camera_ray, ray_geom
+from sacfae.envs.tessellate import primitive_triangles
+
+
+@wp.kernel
+def mesh_depth_kernel(
+    # In:
+    mesh_ids: wp.array(dtype=wp.uint64),
+    cam_pos: wp.array(dtype=wp.vec3),
+    cam_quat: wp.array(dtype=wp.vec4),
+    fx: float, fy: float, cx: float, cy: float, near: float, far: float,
+    # Out:
+    depth: wp.array3d(dtype=float),
+):
+    env, v, u = wp.tid()
+    o = cam_pos[env]
+    d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
+    best = far
+    hit = wp.mesh_query_ray(mesh_ids[env], o, d, far)
+    if hit.result:
+        best = hit.t
+    depth[env, v, u] = wp.max(best, near)
+
+
+@wp.kernel
+def brute_depth_kernel(
+    # In:
+    num_geoms: int,
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    cam_pos: wp.array(dtype=wp.vec3),
+    cam_quat: wp.array(dtype=wp.vec4),
+    fx: float, fy: float, cx: float, cy: float, near: float, far: float,
+    # Out:
+    depth: wp.array3d(dtype=float),
+):
+    env, v, u = wp.tid()
+    o = cam_pos[env]
+    d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
+    best = far
+    for g in range(num_geoms):
+        i = env * num_geoms + g
+        gt = geom_type[i]
+        if gt >= GEOM_PLANE:
+            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    depth[env, v, u] = wp.max(best, near)
+
+
+def camera_poses(scene: Scene, half_extent: float, seed: int = 0):
+    gen = torch.Generator().manual_seed(seed)
+    n = scene.num_envs
+    xy = (torch.rand(n, 2, generator=gen) * 2 - 1) * 0.8 * half_extent
+    pos = torch.cat([xy, torch.full((n, 1), 1.5)], 1)
+    yaw = torch.rand(n, generator=gen) * 2 * math.pi
+    quat = torch.stack([torch.cos(yaw / 2), torch.zeros(n), torch.zeros(n), torch.sin(yaw / 2)], 1)
+    return pos.to(scene.device), quat.to(scene.device)
+
+
+def timed(fn, repeats: int, device, clock=time.perf_counter) -> float:
+    fn()
+    wp.synchronize_device(device)
+    times = []
+    for _ in range(repeats):
+        t0 = clock()
+        fn()
+        wp.synchronize_device(device)
+        times.append(clock() - t0)
+    return statistics.median(times)
+
+
+def agreement(out: torch.Tensor, ref: torch.Tensor | None) -> float:
+    """Fraction of pixels within 1 mm of (a)'s image (NaN without (a))."""
+    return float("nan") if ref is None else (torch.abs(out - ref) <= 1e-3).float().mean().item()
+
+
+def build_meshes(scene: Scene, ground_half: float) -> list[wp.Mesh]:
+    """One wp.Mesh per env (Aerial Gym keeps one mesh per env and indexes them by id)."""
+    meshes = []
+    G = scene.geom_type.shape[1]
+    tris, geom_idx = primitive_triangles(scene.geom_type.view(-1), scene.geom_pos.view(-1, 3),
+                                         scene.geom_rot.view(-1, 3, 3), scene.geom_size.view(-1, 3))
+    env_of = geom_idx // G
+    order = torch.argsort(env_of, stable=True)
+    tris, env_of = tris[order], env_of[order]
+    counts = torch.bincount(env_of, minlength=scene.num_envs).tolist()
+    h = ground_half
+    ground = torch.tensor([[[-h, -h, 0], [h, -h, 0], [h, h, 0]], [[-h, -h, 0], [h, h, 0], [-h, h, 0]]],
+                          device=scene.device)
+    for env_tris in torch.split(tris, counts):
+        t = torch.cat([env_tris, ground])  # forests carry an infinite ground plane: a big square here
+        pts = t.reshape(-1, 3).contiguous()
+        idx = torch.arange(pts.shape[0], dtype=torch.int32, device=scene.device)
+        meshes.append(wp.Mesh(points=wp.from_torch(pts, dtype=wp.vec3), indices=wp.from_torch(idx, dtype=wp.int32)))
+    return meshes
+
+
+def bench_mujoco(scene: Scene, cam: DepthCamera, pos, quat, sample: int, repeats: int,
+                 clock=time.perf_counter) -> float:
+    """Seconds per frame of mj_multiRay (one CPU thread), median over a sample of envs."""
+    U, V = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+    body = np.stack([np.ones_like(U), (cam.cx - U) / cam.fx, (cam.cy - V) / cam.fy], -1).reshape(-1, 3)
+    nray = body.shape[0]
+    dist, geomid = np.zeros(nray), np.zeros(nray, np.int32)
+    per_frame = []
+    for e in range(min(sample, scene.num_envs)):
+        model = mujoco.MjModel.from_xml_string(scene.to_mjcf(e))
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        rot = quat_to_matrix(quat[e].double().cpu()).numpy()
+        vec = (body @ rot.T).ravel()
+        p = pos[e].double().cpu().numpy()
+        for _ in range(max(1, repeats // 2)):
+            t0 = clock()
+            mujoco.mj_multiRay(model, data, p, vec, None, 1, -1, geomid, dist, None, nray, 1e6)
+            per_frame.append(clock() - t0)
+    return statistics.median(per_frame)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--num-envs", default=None, help="comma list; default 1,4,16 (CPU) or 1,64,256,1024,4096")
+    parser.add_argument("--densities", default="simple,medium,complex")
+    parser.add_argument("--methods", default="warp-bvh,mesh,brute,mujoco")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--mujoco-sample", type=int, default=2, help="envs timed with mj_multiRay")
+    parser.add_argument("--width", type=int, default=160)
+    parser.add_argument("--height", type=int, default=120)
+    parser.add_argument("--csv", default=None)
+    parser.add_argument("--timer", choices=("wall", "cpu"), default="wall",
+                        help="cpu: process CPU time (CPU device only; fair per-core numbers on a shared machine)")
+    args = parser.parse_args(argv)
+    device = torch.device(args.device)
+    clock = time.perf_counter
+    if args.timer == "cpu":
+        if device.type != "cpu":
+            parser.error("--timer cpu needs --device cpu (GPU work does not show in process time)")
+        clock = time.process_time
+    wp.init()
+    wp_device = wp.device_from_torch(device)
+    default_envs = "1,4,16" if device.type == "cpu" else "1,64,256,1024,4096"
+    env_counts = [int(n) for n in (args.num_envs or default_envs).split(",")]
+    methods = args.methods.split(",")
+    rows = []
+    print(f"device={device} ({wp_device.name}), {args.width}x{args.height}, median of {args.repeats}, "
+          f"{args.timer} clock; mujoco = mj_multiRay, 1 CPU thread, {args.mujoco_sample} env(s) sampled")
+    header = f"{'density':>8} {'G':>4} {'envs':>6} {'method':>9} {'ms/call':>9} {'Mrays/s':>9} {'frames/s':>10} {'x(a)':>7} {'agree':>7}"
+    print(header)
+    print("-" * len(header))
+    for density in args.densities.split(","):
+        for n in env_counts:
+            scene = Scene.forest(n, density=density, seed=0, device=device)
+            half = ForestConfig(density=density).half_extent
+            cam = DepthCamera(scene, width=args.width, height=args.height, validate=False)
+            pos, quat = camera_poses(scene, half)
+            out = torch.empty(n, args.height, args.width, device=device)
+            wpos, wquat, wout = wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), wp.from_torch(out)
+            G = scene.geom_type.shape[1]
+            results, agree = {}, {}
+            ref = None
+            if "warp-bvh" in methods:
+                results["warp-bvh"] = timed(lambda: cam.render(pos, quat, out=out), args.repeats, wp_device, clock)
+                ref = out.clone()
+                agree["warp-bvh"] = 1.0
+            if "mesh" in methods:
+                meshes = build_meshes(scene, ground_half=half + 100.0)
+                ids = wp.array([m.id for m in meshes], dtype=wp.uint64, device=wp_device)
+
+                def run_mesh():
+                    wp.launch(mesh_depth_kernel, dim=(n, args.height, args.width),
+                              inputs=[ids, wpos, wquat, *cam.intrinsics], outputs=[wout], device=wp_device)
+
+                results["mesh"] = timed(run_mesh, args.repeats, wp_device, clock)
+                agree["mesh"] = agreement(out, ref)
+            if "brute" in methods:
+                w = scene.warp
+
+                def run_brute():
+                    wp.launch(brute_depth_kernel, dim=(n, args.height, args.width),
+                              inputs=[G, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size, wpos, wquat,
+                                      *cam.intrinsics], outputs=[wout], device=wp_device)
+
+                results["brute"] = timed(run_brute, args.repeats, wp_device, clock)
+                agree["brute"] = agreement(out, ref)
+            if "mujoco" in methods:
+                results["mujoco"] = bench_mujoco(scene, cam, pos, quat, args.mujoco_sample, args.repeats, clock) * n
+            base = results.get("warp-bvh")
+            for method, sec in results.items():
+                rays = n * args.width * args.height / sec
+                ratio = sec / base if base else float("nan")
+                same = agree.get(method, float("nan"))
+                rows.append(dict(device=str(device), density=density, geoms=G, envs=n, method=method,
+                                 ms_per_call=sec * 1e3, rays_per_s=rays, frames_per_s=n / sec, ratio_vs_a=ratio,
+                                 agree_with_a=same))
+                print(f"{density:>8} {G:>4} {n:>6} {method:>9} {sec * 1e3:>9.2f} {rays / 1e6:>9.2f} "
+                      f"{n / sec:>10.1f} {ratio:>7.2f} {same:>7.3f}")
+    if args.csv:
+        with open(args.csv, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        print(f"wrote {args.csv}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
