@@ -1,0 +1,94 @@
+"""The sacfae-evaluate command line: a tiny end-to-end run and every bad-input path."""
+
+import importlib.util
+import json
+
+import pytest
+import torch
+
+from sacfae.evaluation import main
+
+TINY_ARGS = ["--env", "width=32", "--env", "height=24", "--env", "max_steps=60", "--env", "goal_radius=6.0",
+             "--env", 'forest={"half_extent": 10.0}', "--threads", "1", "--no-progress"]
+
+
+@pytest.fixture(autouse=True)
+def restore_threads():
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+def _error(capsys, argv) -> str:
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_goal_policy_end_to_end(tmp_path, capsys):
+    out = tmp_path / "eval"
+    rc = main(["--policy", "goal", "--scenes", "simple,complex", "--episodes", "2", "--num-envs", "2",
+               "--output", str(out), "--videos", "1", "--plots", "2", *TINY_ARGS])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "GoalSeeking (ours)" in printed and "SAC_FAE (paper)" in printed
+    names = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert names[:5] == ["episodes.csv", "metrics.json", "results.md", "trajectories_complex.png",
+                         "trajectories_simple.png"]
+    assert len([n for n in names if n.startswith("videos/")]) == 2
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["config"]["env_config"]["max_steps"] == 60
+    assert metrics["config"]["env_config"]["forest"] == {"half_extent": 10.0}
+    assert list(metrics["scenes"]) == ["simple", "complex"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--policy", "goal", "--scenes", "simple,jungle"], "unknown scene 'jungle'; accepted scenes: simple, medium, complex"),
+    (["--policy", "goal", "--episodes", "0"], "--episodes must be a positive integer, got 0"),
+    (["--policy", "goal", "--episodes", "-5"], "--episodes must be a positive integer, got -5"),
+    (["--policy", "goal", "--num-envs", "0"], "--num-envs must be a positive integer"),
+    (["--policy", "goal", "--videos", "-1"], "--videos must be >= 0"),
+    (["--policy", "goal", "--env", "max_steps"], "--env expects KEY=VALUE"),
+    (["--policy", "planner"], "invalid choice: 'planner'"),
+    (["--scenes", "simple"], "one of the arguments --checkpoint --policy is required"),
+])
+def test_bad_arguments_exit_with_a_message(capsys, tmp_path, argv, message):
+    err = _error(capsys, argv + ["--output", str(tmp_path / "out")])
+    assert message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_env_key_is_reported(capsys, tmp_path):
+    with pytest.raises(ValueError, match="unknown NavConfig key"):
+        main(["--policy", "goal", "--scenes", "simple", "--episodes", "1", "--env", "warp_speed=9",
+              "--output", str(tmp_path / "out"), "--no-progress"])
+
+
+def test_missing_checkpoint(capsys, tmp_path):
+    err = _error(capsys, ["--checkpoint", str(tmp_path / "nowhere"), "--output", str(tmp_path / "out")])
+    assert "checkpoint folder" in err and "does not exist" in err and "nowhere" in err
+
+
+def test_output_inside_the_checkpoint_is_refused(capsys, tmp_path):
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    (ckpt / "weights.pt").write_bytes(b"not really weights")
+    before = sorted(p.name for p in ckpt.rglob("*"))
+    for output in (ckpt, ckpt / "eval", ckpt / "a" / ".." / "b"):
+        err = _error(capsys, ["--checkpoint", str(ckpt), "--output", str(output)])
+        assert "inside the checkpoint folder" in err and "never writes there" in err
+    assert sorted(p.name for p in ckpt.rglob("*")) == before
+
+
+@pytest.mark.skipif(importlib.util.find_spec("sacfae.checkpoint") is None,
+                    reason="sacfae.checkpoint (the training helper's load_policy) is not in the tree yet")
+def test_incompatible_checkpoint(capsys, tmp_path):
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    (ckpt / "config.json").write_text('{"not": "a sacfae checkpoint"}')
+    before = sorted(p.name for p in ckpt.rglob("*"))
+    err = _error(capsys, ["--checkpoint", str(ckpt), "--output", str(tmp_path / "out")])
+    assert "cannot evaluate checkpoint" in err and str(ckpt) in err
+    assert sorted(p.name for p in ckpt.rglob("*")) == before
+    assert not (tmp_path / "out").exists()
