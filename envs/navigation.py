@@ -76,18 +76,33 @@ class ForestNavEnv(EnvBase):
         device: torch device of every tensor (the scene and renderer live there too).
         seed: seeds the env's generator (forests, goals, noise); see :meth:`_set_seed`.
         preset: a :data:`sacfae.envs.nav_config.PRESETS` name the overrides start from.
+        scene: fly in this :class:`~sacfae.envs.Scene` (e.g. ``Scene.from_mujoco(...)`` of your
+            own MJCF, ``num_envs`` envs on ``device``) instead of generated forests; it is never
+            regenerated, and the flight volume's horizontal limit is still
+            ``forest["half_extent"]`` (default 26 m) + ``boundary_margin``.
         **config: :class:`NavConfig` fields; unknown keys raise ``ValueError``.
     """
 
     batch_locked = True
 
     def __init__(self, num_envs: int = 1, density: str | float = "medium", device="cpu", seed: int = 0,
-                 preset: str = "paper", **config):
+                 preset: str = "paper", scene: Scene | None = None, **config):
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         self.config = NavConfig.from_preset(preset, **config)
         cfg = self.config
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        if scene is not None:
+            if not isinstance(scene, Scene):
+                raise TypeError(f"scene must be a sacfae.envs.Scene, got {type(scene).__name__}")
+            if scene.num_envs != num_envs or scene.device != self.device:
+                raise ValueError(f"scene has {scene.num_envs} envs on {scene.device}; the env needs "
+                                 f"{num_envs} on {self.device}")
+            if cfg.regenerate_forest_on_reset:
+                raise ValueError("regenerate_forest_on_reset=True needs generated forests; it cannot be "
+                                 "used with a scene passed in")
+        self._user_scene = scene is not None
+        self.scene = scene
         self.num_envs = num_envs
         self.density = density
         self.forest_config = ForestConfig(**{"density": density, **cfg.forest})
@@ -142,7 +157,8 @@ class ForestNavEnv(EnvBase):
     # ------------------------------------------------------------------ seeding and scene
 
     def _set_seed(self, seed: int | None) -> None:
-        """Seed everything random in the env and redraw every env's forest.
+        """Seed everything random in the env and redraw every env's forest (unless the scene
+        was passed in).
 
         Goals, initial headings and sensor noise draw from ``self.rng`` on the env device; forests
         from a CPU generator (so the same seed gives the same forests on every device,
@@ -151,12 +167,14 @@ class ForestNavEnv(EnvBase):
         seed = 0 if seed is None else int(seed)
         self.rng = torch.Generator(device=self.device).manual_seed(seed)
         self.forest_rng = torch.Generator(device="cpu").manual_seed(seed)
-        geoms = generate_forest(self.num_envs, self.forest_config, self.forest_rng, device=self.device)
-        if getattr(self, "scene", None) is None:
-            self.scene = Scene.from_geoms(**geoms, device=self.device)
+        if not self._user_scene:
+            geoms = generate_forest(self.num_envs, self.forest_config, self.forest_rng, device=self.device)
+            if self.scene is None:
+                self.scene = Scene.from_geoms(**geoms, device=self.device)
+            else:
+                self.scene.set_geoms(torch.arange(self.num_envs, device=self.device), **geoms)
+        if getattr(self, "camera", None) is None:
             self._make_camera()
-        else:
-            self.scene.set_geoms(torch.arange(self.num_envs, device=self.device), **geoms)
         self._state = None  # the next reset must be a full one
         self._start_cache = None
 

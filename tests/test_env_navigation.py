@@ -246,3 +246,32 @@ def test_start_view_matches_a_fresh_render_after_partial_reset():
     out = env.reset(td)
     assert torch.equal(out["depth"][1], first[1])  # cached clean start view, oracle: no noise
     assert not torch.equal(out["depth"][0], first[0])
+
+
+WALL_MJCF = """
+<mujoco>
+  <worldbody>
+    <geom type="plane" size="0 0 1"/>
+    <geom type="box" pos="3.1 0 2" size="0.1 5 3"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_user_mujoco_scene_depth_axis_and_crash():
+    from sacfae.envs import Scene
+
+    scene = Scene.from_mujoco(WALL_MJCF, num_envs=2)
+    env = ForestNavEnv(num_envs=2, scene=scene, preset="oracle")
+    td = env.reset()
+    # The optical axis is body +x: the wall face at x = 3.0 fills the image centre at 3 m depth.
+    centre = td["depth"][:, -1, 59:61, 79:81] * env.config.far
+    torch.testing.assert_close(centre, torch.full_like(centre, 3.0), atol=1e-4, rtol=0)
+    for _ in range(60):
+        td = step(env, td, hover(2, vx=1.0))
+        if td["done"].all():
+            break
+    assert td["episode", "crash"].squeeze(1).tolist() == [1.0, 1.0]
+    assert (env.drone.pos[:, 0] < 3.0 - 0.3 + 0.2).all()
+    with pytest.raises(ValueError, match="regenerate_forest_on_reset"):
+        ForestNavEnv(num_envs=2, scene=scene, regenerate_forest_on_reset=True)
