@@ -66,7 +66,8 @@ def main() -> None:
         with torch.no_grad():
             for b in args.batch_sizes:
                 inputs = make_input(b)
-                lat[b] = measure_latency(module, inputs, args.warmup, args.repeats, sync)["median_ms"]
+                r = measure_latency(module, inputs, args.warmup, args.repeats, sync)
+                lat[b] = r["median_ms"]
         rows.append((name, n_params(module), lat))
         print(f"  measured {name}", flush=True)
 
