@@ -275,3 +275,16 @@ def test_user_mujoco_scene_depth_axis_and_crash():
     assert (env.drone.pos[:, 0] < 3.0 - 0.3 + 0.2).all()
     with pytest.raises(ValueError, match="regenerate_forest_on_reset"):
         ForestNavEnv(num_envs=2, scene=scene, regenerate_forest_on_reset=True)
+
+
+@pytest.mark.gpu
+def test_cuda_env_specs_and_same_forests_as_cpu():
+    cpu = ForestNavEnv(num_envs=8, density="medium", seed=5)
+    gpu = ForestNavEnv(num_envs=8, density="medium", seed=5, device="cuda", validate_actions=False)
+    assert torch.equal(cpu.scene.geom_pos, gpu.scene.geom_pos.cpu())
+    check_env_specs(gpu, seed=0)
+    td = gpu.reset()
+    for _ in range(6):
+        td["action"] = gpu.action_spec.rand()
+        _, td = gpu.step_and_maybe_reset(td)
+    assert td["depth"].device.type == "cuda" and torch.isfinite(td["state"]).all()
