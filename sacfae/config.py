@@ -9,10 +9,13 @@ Presets:
     ``paper``  Table 1 as written: 1200 episodes, 200 updates per finished episode, batch 256,
                replay 25,600, 16 parallel envs on the ``medium`` forest.
     ``quick``  learns something visible on a 2-core CPU in about 10 minutes: an empty field
-               (density ``empty``: no obstacles, so only the goal-seeking half of the task), the
-               paper's networks, fewer envs and fewer, smaller updates (batch 64, 25 updates per
-               finished episode) and a smaller replay. Everything else is the paper's.
-    ``smoke``  seconds: for tests of the plumbing, not for learning (tiny budget, small replay).
+               (density ``empty``: no obstacles, so only the goal-seeking half of the task).
+               The paper's networks cost ~1.5 s per batch-16 update on such a CPU (measured), so
+               this preset shrinks what it must: a 64x48 depth image (same 120° FOV), MLPs of
+               2 x 256, 64 latent features, batch 64, 4 envs, a goal 10 m away, fewer updates
+               per episode and a smaller replay. The algorithm is the paper's.
+    ``smoke``  seconds: for tests of the plumbing, not for learning (tiny budget, 32x24 depth,
+               tiny networks, small replay).
 """
 
 from __future__ import annotations
@@ -53,7 +56,13 @@ class ModelConfig:
     """Image encoder: ``fae`` (paper), ``rae`` (SAC-AE baseline), ``cnn`` or ``vit``
     (no decoder, critic-trained only)."""
     feature_dim: int = 384
-    """Encoder feature dim (Table 1: 384). Actor/critic MLPs are the paper's 4 x 1024."""
+    """Encoder feature dim (Table 1: 384)."""
+    hidden: int = 1024
+    """Units per hidden layer of the actor and critic MLPs (paper §3.3: 1024)."""
+    mlp_depth: int = 4
+    """Hidden layers of the actor and critic MLPs (paper §3.3: 4)."""
+    measurement_dim: int = 128
+    """Measurement-encoder features (Table 1: 128)."""
 
 
 @dataclass
@@ -155,6 +164,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "quick": {
         "env.density": "empty",
+        "env.options": {"width": 64, "height": 48, "goal_radius": 10.0},
+        "model.feature_dim": 64,
+        "model.hidden": 256,
+        "model.mlp_depth": 2,
         "env.num_envs": 4,
         "optim.batch_size": 64,
         "optim.updates_per_episode": 25,
@@ -169,6 +182,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
     "smoke": {
         "env.density": "empty",
+        "env.options": {"width": 32, "height": 24},
+        "model.feature_dim": 16,
+        "model.hidden": 32,
+        "model.mlp_depth": 1,
+        "model.measurement_dim": 16,
         "env.num_envs": 2,
         "env.max_steps": 12,
         "optim.batch_size": 8,
@@ -257,7 +275,8 @@ def _validate(cfg: Config) -> None:
             raise ConfigError(f"{key}={value!r} is not accepted; accepted: {', '.join(choices)}")
     if not (cfg.device == "auto" or cfg.device.split(":")[0] in ("cpu", "cuda", "mps")):
         raise ConfigError(f"device={cfg.device!r} is not accepted; accepted: auto, cpu, cuda[:i]")
-    positive = ["env.num_envs", "env.max_steps", "optim.batch_size", "replay.capacity",
+    positive = ["env.num_envs", "env.max_steps", "model.hidden", "model.mlp_depth",
+                "model.measurement_dim", "optim.batch_size", "replay.capacity",
                 "collect.episodes_per_round", "collect.max_steps_per_round", "train.episodes",
                 "loss.target_update_interval", "train.log_every", "model.feature_dim"]
     flat = {k: getattr(getattr(cfg, k.split(".")[0]), k.split(".")[1]) for k in positive}

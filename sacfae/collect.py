@@ -1,0 +1,140 @@
+"""Batched collection from N envs into the replay (Algorithm 1's inner loop), and a small greedy
+evaluation rollout for the trainer's periodic checks.
+
+A lean loop over ``env.step_and_maybe_reset`` rather than TorchRL's ``Collector``: the policy, the
+env and the replay share one device, each step's transitions go straight into the replay, and a
+round must stop after a number of *finished episodes* (Algorithm 1 trains after each episode),
+which a frames-per-batch collector does not express. Envs keep flying across rounds (an episode
+may span two rounds); a finished env is reset by ``step_and_maybe_reset`` at once.
+
+Stored per transition: ``depth``, ``state``, ``action`` and ``("next", depth | state | reward |
+done | terminated)`` — the terminal next observation is the real one (not NaN, not the reset
+view), and a timeout is ``truncated``, not ``terminated``, so TD(0) bootstraps through it.
+
+Host syncs: one per step (has any env finished?), which the round's stopping rule needs; episode
+statistics are copied to the host only at steps where an episode finished.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+STORED_KEYS = ("depth", "state", "action", ("next", "depth"), ("next", "state"),
+               ("next", "reward"), ("next", "done"), ("next", "terminated"))
+EPISODE_STATS = ("success", "crash", "timeout", "return", "length", "start_goal_distance",
+                 "path_length", "flight_time", "mean_speed", "max_speed")
+
+
+@dataclass
+class RoundStats:
+    """What one collection round produced."""
+
+    steps: int = 0
+    """Batched env steps taken (each is ``num_envs`` transitions)."""
+    transitions: int = 0
+    episodes: list[dict[str, float]] = field(default_factory=list)
+    """Statistics of each episode that finished in the round (the env's ``("episode", k)``)."""
+    reward_terms: dict[str, torch.Tensor] = field(default_factory=dict)
+    """Per-term sums over every transition of the round (device tensors; sync when logging)."""
+
+
+def episode_records(td_next: TensorDictBase, done: torch.Tensor) -> list[dict[str, float]]:
+    """Host-side records of the envs that are ``done`` in a step's ``"next"`` tensordict."""
+    stats = td_next.get("episode")[done.reshape(-1)]
+    keys = [k for k in EPISODE_STATS if k in stats.keys()]
+    table = torch.stack([stats.get(k).reshape(-1).float() for k in keys], -1).cpu().tolist()
+    return [dict(zip(keys, row)) for row in table]
+
+
+class BatchCollector:
+    """Steps ``env`` with ``policy`` (sampling actions) and writes transitions into ``replay``.
+
+    Args:
+        env: a batched TorchRL env (``ForestNavEnv``).
+        policy: TensorDictModule writing ``"action"``; put it in ``eval()`` mode to act.
+        replay: a replay with ``extend`` (``sacfae.replay.make_replay``).
+        random_steps: the first this-many transitions (summed over envs) use uniformly random
+            actions from the env's action spec (SAC-AE's warm-up).
+    """
+
+    def __init__(self, env, policy, replay, random_steps: int = 0):
+        self.env, self.policy, self.replay = env, policy, replay
+        self.random_steps = random_steps
+        self.total_transitions = 0
+        self._td = None
+
+    def reset(self) -> None:
+        self._td = self.env.reset()
+
+    @torch.no_grad()
+    def collect(self, min_episodes: int, max_steps: int) -> RoundStats:
+        """Step until ``min_episodes`` episodes have finished or ``max_steps`` batched steps."""
+        if self._td is None:
+            self.reset()
+        stats = RoundStats()
+        td = self._td
+        n = self.env.batch_size.numel()
+        while stats.steps < max_steps and len(stats.episodes) < min_episodes:
+            if self.total_transitions < self.random_steps:
+                td.set("action", self.env.action_spec.rand())
+            else:
+                with set_exploration_type(ExplorationType.RANDOM):
+                    td = self.policy(td)
+            out, td = self.env.step_and_maybe_reset(td)
+            self.replay.extend(out.select(*STORED_KEYS))
+            nxt = out.get("next")
+            if "reward_terms" in nxt.keys():
+                for k, v in nxt.get("reward_terms").items():
+                    stats.reward_terms[k] = stats.reward_terms.get(k, 0.0) + v.sum()
+            done = nxt.get("done")
+            stats.steps += 1
+            stats.transitions += n
+            self.total_transitions += n
+            if bool(done.any()):
+                stats.episodes.extend(episode_records(nxt, done))
+        self._td = td
+        return stats
+
+
+@torch.no_grad()
+def greedy_rollout(env, policy, episodes: int) -> list[dict[str, float]]:
+    """Fly ``episodes`` episodes with the deterministic (mean) action; returns their records.
+
+    Every env is reset first; envs keep resetting until enough episodes have finished (the
+    periodic training check: the full seeded Table 2 protocol is ``sacfae.evaluation``).
+    """
+    records: list[dict[str, float]] = []
+    td = env.reset()
+    max_steps = getattr(getattr(env, "config", None), "max_steps", 400)
+    limit = (episodes // env.batch_size.numel() + 2) * (max_steps + 1)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(limit):
+            td = policy(td)
+            out, td = env.step_and_maybe_reset(td)
+            done = out.get(("next", "done"))
+            if bool(done.any()):
+                records.extend(episode_records(out.get("next"), done))
+                if len(records) >= episodes:
+                    break
+    return records[:episodes]
+
+
+def summarize(records: list[dict[str, float]]) -> dict[str, float]:
+    """Rates and means of episode records: success / crash / timeout rate, return, length,
+    SPL (paper eq. 4) and mean speed; empty input gives an empty dict."""
+    if not records:
+        return {}
+    n = len(records)
+
+    def mean(key):
+        return sum(r.get(key, 0.0) for r in records) / n
+
+    spl = sum(r["success"] * r["start_goal_distance"]
+              / max(r["path_length"], r["start_goal_distance"], 1e-9) for r in records) / n
+    return {"success_rate": mean("success"), "crash_rate": mean("crash"),
+            "timeout_rate": mean("timeout"), "return": mean("return"), "length": mean("length"),
+            "spl": spl, "mean_speed": mean("mean_speed"), "episodes": float(n)}

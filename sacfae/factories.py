@@ -1,0 +1,143 @@
+"""Build the pieces of a SAC_FAE run from a :class:`~sacfae.config.Config` and the env's specs
+(STYLE #2: specs are the only source of shapes; STYLE #7: the recipe imports these).
+
+    env = make_env(cfg, device)
+    agent = make_agent(cfg, env_specs(env), device)      # encoder, decoder, actor, critic
+    loss = make_loss(cfg, agent)                          # SACFAELoss (encoder outside SACLoss)
+    optimizer, updater = make_optimizer(cfg, loss), make_target_updater(cfg, loss)
+    replay = make_replay(cfg, device)
+    policy = make_policy(agent)                           # depth -> latent -> detach -> actor
+
+:class:`EnvSpecs` is the small, JSON-able summary of the specs that checkpoints store, so that
+``load_policy`` can rebuild the networks without constructing an environment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.data import Bounded
+
+from . import loss as loss_lib
+from . import replay as replay_lib
+from .config import Config
+from .modules import factories as module_factories
+from .modules.heads import make_actor, make_critic
+
+LATENT, LATENT_DETACHED = "latent", "latent_detached"
+
+
+@dataclass
+class EnvSpecs:
+    """Shapes and bounds the networks are built from (read from the env's unbatched specs)."""
+
+    depth_shape: tuple[int, int, int]
+    state_dim: int
+    action_low: tuple[float, ...]
+    action_high: tuple[float, ...]
+
+    def action_spec(self, device="cpu") -> Bounded:
+        low = torch.tensor(self.action_low, dtype=torch.float32)
+        high = torch.tensor(self.action_high, dtype=torch.float32)
+        return Bounded(low, high, shape=low.shape, device=device)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EnvSpecs":
+        return cls(tuple(d["depth_shape"]), int(d["state_dim"]), tuple(d["action_low"]),
+                   tuple(d["action_high"]))
+
+
+@dataclass
+class Agent:
+    """The networks of one agent: encoder/decoder TensorDictModules, actor, ONE critic."""
+
+    encoder: torch.nn.Module
+    decoder: torch.nn.Module | None
+    actor: torch.nn.Module
+    critic: torch.nn.Module
+    specs: EnvSpecs
+
+
+def env_kwargs(cfg: Config) -> dict:
+    """Keyword arguments for ``ForestNavEnv`` (``empty`` density = 0 obstacles per m²)."""
+    density = 0.0 if cfg.env.density == "empty" else cfg.env.density
+    return {"density": density, "max_steps": cfg.env.max_steps, **cfg.env.options}
+
+
+def make_env(cfg: Config, device, num_envs: int | None = None, seed: int | None = None):
+    """The batched ``ForestNavEnv`` of ``cfg`` on ``device``."""
+    from .envs import ForestNavEnv
+
+    return ForestNavEnv(num_envs or cfg.env.num_envs, device=device,
+                        seed=cfg.seed if seed is None else seed, **env_kwargs(cfg))
+
+
+def env_specs(env) -> EnvSpecs:
+    obs = env.observation_spec_unbatched
+    act = env.action_spec_unbatched
+    return EnvSpecs(tuple(obs["depth"].shape[-3:]), int(obs["state"].shape[-1]),
+                    tuple(act.space.low.tolist()), tuple(act.space.high.tolist()))
+
+
+def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
+    """The paper's networks (SPEC §5) for ``cfg.model.encoder``, built from ``specs``."""
+    name, features = cfg.model.encoder, cfg.model.feature_dim
+    encoder = module_factories.make_encoder_module(name, specs.depth_shape, features,
+                                                   in_key="depth", out_key=LATENT)
+    decoder = module_factories.make_decoder_module(name, specs.depth_shape, features,
+                                                   in_key=LATENT, out_key="reconstruction")
+    action_spec = specs.action_spec()
+    mlp = {"hidden": cfg.model.hidden, "depth": cfg.model.mlp_depth,
+           "measurement_dim": cfg.model.measurement_dim}
+    actor = make_actor(features, specs.state_dim, action_spec, latent_key=LATENT_DETACHED,
+                       state_key="state", **mlp)
+    critic = make_critic(features, specs.state_dim, action_spec.shape[-1], latent_key=LATENT,
+                         state_key="state", action_key="action", **mlp)
+    agent = Agent(encoder, decoder, actor, critic, specs)
+    for module in (encoder, decoder, actor, critic):
+        if module is not None:
+            module.to(device)
+    return agent
+
+
+def make_policy(agent_or_encoder, actor=None) -> TensorDictSequential:
+    """Acting policy: ``depth -> latent -> latent_detached -> action`` (stochastic by default;
+    use ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mean action). Put the
+    encoder in ``eval()`` mode to act: BatchNorm then uses its running statistics."""
+    if actor is None:
+        encoder, actor = agent_or_encoder.encoder, agent_or_encoder.actor
+    else:
+        encoder = agent_or_encoder
+    detach = module_factories.make_detach_module(LATENT, LATENT_DETACHED)
+    return TensorDictSequential(encoder, detach, actor)
+
+
+def make_loss(cfg: Config, agent: Agent) -> loss_lib.SACFAELoss:
+    lc = cfg.loss
+    device = next(agent.actor.parameters()).device
+    return loss_lib.SACFAELoss(
+        agent.encoder, agent.actor, agent.critic, agent.decoder,
+        action_spec=agent.specs.action_spec(device), gamma=lc.gamma,
+        loss_function=lc.loss_function, target_entropy=lc.target_entropy,
+        alpha_init=lc.alpha_init, latent_lambda=lc.latent_lambda,
+        latent_key=LATENT, latent_detached_key=LATENT_DETACHED,
+    )
+
+
+def make_optimizer(cfg: Config, loss: loss_lib.SACFAELoss) -> torch.optim.Optimizer:
+    return loss_lib.make_optimizer(loss, cfg.optim.lr, cfg.loss.decoder_weight_decay)
+
+
+def make_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.TargetUpdater:
+    return loss_lib.TargetUpdater(loss, cfg.loss.tau_encoder, cfg.loss.tau_qvalue,
+                                  cfg.loss.target_update_interval)
+
+
+def make_replay(cfg: Config, device):
+    return replay_lib.make_replay(cfg.replay.capacity, cfg.optim.batch_size, device,
+                                  cfg.replay.depth_dtype)

@@ -1,0 +1,217 @@
+"""Algorithm 1 of the paper: collect from N envs, then 200 gradient updates per finished episode;
+logging, periodic greedy evaluation, atomic checkpoints and exact resume.
+
+One *round* = :meth:`BatchCollector.collect` until ``collect.episodes_per_round`` episodes have
+finished, then ``optim.updates_per_episode × finished`` updates (capped by
+``optim.max_updates_per_round``; none before the replay holds ``optim.min_replay``). Networks act
+in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
+
+Hot path: loss terms are accumulated on the device; values reach the host once per log row.
+A checkpoint is written only right after a log row, so ``resume`` truncates the CSV to the
+checkpoint's round and continues with no lost or duplicated rows. The replay is not checkpointed:
+a resumed run refills it before updating again.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from tqdm.auto import tqdm
+
+from .checkpoint import load_checkpoint, save_checkpoint
+from .collect import BatchCollector, greedy_rollout, summarize
+from .config import Config, config_to_dict, save_config
+from .loss import LOSS_KEYS, total_loss
+from .logging import RunLogger, plot_learning_curve
+
+TRAIN_KEYS = ("episodes", "env_steps", "updates", "success_rate", "crash_rate", "timeout_rate",
+              "return", "length", "mean_speed", "replay_size")
+EVAL_KEYS = ("success_rate", "crash_rate", "timeout_rate", "return", "length", "spl",
+             "mean_speed")
+LOSS_LOG = (*LOSS_KEYS, "alpha", "entropy", "td_error", "reconstruction_mse")
+REWARD_TERMS = ("progress", "time", "blind", "goal", "crash")
+TIME_KEYS = ("collect_s", "update_s", "updates_per_s", "env_steps_per_s", "elapsed_s")
+
+
+def log_keys() -> list[str]:
+    return ([f"train/{k}" for k in TRAIN_KEYS] + [f"eval/{k}" for k in EVAL_KEYS]
+            + [f"loss/{k}" for k in LOSS_LOG] + [f"reward/{k}" for k in REWARD_TERMS]
+            + [f"time/{k}" for k in TIME_KEYS])
+
+
+class Trainer:
+    """Runs Algorithm 1 for ``cfg.train.episodes`` finished episodes into ``folder``."""
+
+    def __init__(self, cfg: Config, folder, *, env, eval_env, agent, loss, optimizer, updater,
+                 replay, policy, resume: bool = False):
+        self.cfg, self.folder = cfg, Path(folder)
+        self.env, self.eval_env, self.agent = env, eval_env, agent
+        self.loss, self.optimizer, self.updater = loss, optimizer, updater
+        self.replay, self.policy = replay, policy
+        self.collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
+        self.counters = {"rounds": 0, "episodes": 0, "env_steps": 0, "updates": 0,
+                         "elapsed_s": 0.0}
+        self.compute = torch.compile(loss) if cfg.train.compile else loss
+        self.folder.mkdir(parents=True, exist_ok=True)
+        resumed = resume and (self.folder / "checkpoint.pt").exists()
+        self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard, resume=resumed)
+        if resumed:
+            self._restore()
+        self._last_updates = self.counters["updates"]
+        save_config(cfg, self.folder / "config.json")
+
+    # ------------------------------------------------------------------ state
+    def state(self) -> dict:
+        return {
+            "config": config_to_dict(self.cfg),
+            "specs": self.agent.specs.to_dict(),
+            "policy": {"encoder": self.agent.encoder.state_dict(),
+                       "actor": self.agent.actor.state_dict()},
+            "loss": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "updater_calls": self.updater.calls,
+            "counters": dict(self.counters),
+            "rng": {"torch": torch.get_rng_state(),
+                    **({"cuda": torch.cuda.get_rng_state()} if torch.cuda.is_available() else {})},
+        }
+
+    def _restore(self) -> None:
+        payload = load_checkpoint(self.folder, map_location=next(self.loss.parameters()).device)
+        self.loss.load_state_dict(payload["loss"])
+        self.optimizer.load_state_dict(payload["optimizer"])
+        self.updater.calls = int(payload["updater_calls"])
+        self.counters.update(payload["counters"])
+        torch.set_rng_state(payload["rng"]["torch"].cpu())
+        if "cuda" in payload["rng"] and torch.cuda.is_available():
+            torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
+        self.collector.total_transitions = int(self.counters["env_steps"])
+        dropped = self.logger.truncate_after(int(self.counters["rounds"]))
+        # New episodes after a resume: the env's generator moves on with the round count.
+        self.env.set_seed(self.cfg.seed + 7919 * int(self.counters["rounds"]))
+        print(f"resumed {self.folder} at round {self.counters['rounds']} "
+              f"({self.counters['episodes']} episodes; {dropped} later log rows dropped)")
+
+    def checkpoint(self) -> Path:
+        return save_checkpoint(self.folder, self.state())
+
+    # ------------------------------------------------------------------ steps
+    def update(self, n: int):
+        """``n`` gradient updates; returns the mean of the loss TensorDict (on device)."""
+        self.loss.train()
+        acc = None
+        for _ in range(n):
+            batch = self.replay.sample()
+            losses = self.compute(batch)
+            self.optimizer.zero_grad(set_to_none=True)
+            total_loss(losses).backward()
+            self.optimizer.step()
+            self.updater.step()
+            acc = losses.detach() if acc is None else acc + losses.detach()
+        self.counters["updates"] += n
+        return None if acc is None else acc / n
+
+    def evaluate(self) -> dict[str, float]:
+        self.loss.eval()
+        return summarize(greedy_rollout(self.eval_env, self.policy, self.cfg.train.eval_episodes))
+
+    # ------------------------------------------------------------------ loop
+    def run(self) -> dict:
+        cfg, c = self.cfg, self.counters
+        tc, oc = cfg.train, cfg.optim
+        window: list[dict] = []  # episodes since the last log row
+        recent: list[dict] = []  # last 20 episodes, for the progress bar
+        loss_sum, loss_rounds, reward_sum, reward_n = None, 0, {}, 0
+        t_collect = t_update = 0.0
+        bar = tqdm(total=tc.episodes, initial=min(c["episodes"], tc.episodes), unit="ep",
+                   disable=not tc.progress, dynamic_ncols=True)
+        start = time.perf_counter() - c["elapsed_s"]
+        sync = torch.cuda.synchronize if self.loss.sac.log_alpha.is_cuda else (lambda: None)
+        last_eval = None
+        while c["episodes"] < tc.episodes:
+            self.loss.eval()
+            t0 = time.perf_counter()
+            stats = self.collector.collect(cfg.collect.episodes_per_round,
+                                           cfg.collect.max_steps_per_round)
+            t1 = time.perf_counter()
+            finished = len(stats.episodes)
+            episodes_before = c["episodes"]
+            c["episodes"] += finished
+            c["env_steps"] += stats.transitions
+            n_updates = oc.updates_per_episode * finished
+            if oc.max_updates_per_round:
+                n_updates = min(n_updates, oc.max_updates_per_round)
+            if len(self.replay) < max(oc.min_replay, oc.batch_size):
+                n_updates = 0
+            losses = self.update(n_updates)
+            sync()
+            t2 = time.perf_counter()
+            t_collect, t_update = t_collect + (t1 - t0), t_update + (t2 - t1)
+            c["rounds"] += 1
+            window += stats.episodes
+            recent = (recent + stats.episodes)[-20:]
+            if losses is not None:
+                loss_sum = losses if loss_sum is None else loss_sum + losses
+                loss_rounds += 1
+            for k, v in stats.reward_terms.items():
+                reward_sum[k] = reward_sum.get(k, 0.0) + v
+            reward_n += stats.transitions
+
+            def crossed(every):
+                return every > 0 and c["episodes"] // every > episodes_before // every
+
+            done = c["episodes"] >= tc.episodes
+            do_eval = crossed(tc.eval_every) or (done and tc.eval_episodes > 0)
+            do_ckpt = crossed(tc.checkpoint_every) or done
+            if do_eval or do_ckpt or c["rounds"] % tc.log_every == 0:
+                row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}
+                row["train/replay_size"] = float(len(self.replay))
+                for k, v in summarize(window).items():
+                    if k != "episodes" and f"train/{k}" in self.logger.keys:
+                        row[f"train/{k}"] = v
+                if loss_sum is not None:
+                    row.update({f"loss/{k}": float(v) / loss_rounds
+                                for k, v in loss_sum.items() if f"loss/{k}" in self.logger.keys})
+                row.update({f"reward/{k}": float(v) / max(reward_n, 1)
+                            for k, v in reward_sum.items() if f"reward/{k}" in self.logger.keys})
+                c["elapsed_s"] = time.perf_counter() - start
+                row.update({"time/collect_s": t_collect, "time/update_s": t_update,
+                            "time/updates_per_s": (c["updates"] - self._last_updates)
+                            / max(t_update, 1e-9),
+                            "time/env_steps_per_s": reward_n / max(t_collect, 1e-9),
+                            "time/elapsed_s": c["elapsed_s"]})
+                if do_eval:
+                    last_eval = self.evaluate()
+                    row.update({f"eval/{k}": v for k, v in last_eval.items()
+                                if f"eval/{k}" in self.logger.keys})
+                self.logger.log(row, c["rounds"])
+                if do_ckpt:
+                    self.checkpoint()
+                self._last_updates = c["updates"]
+                window, loss_sum, loss_rounds, reward_sum, reward_n = [], None, 0, {}, 0
+                t_collect = t_update = 0.0
+            bar.update(min(c["episodes"], tc.episodes) - bar.n)
+            if recent:
+                s = summarize(recent)
+                bar.set_postfix(sr=f"{s['success_rate']:.2f}", ret=f"{s['return']:.1f}",
+                                upd=c["updates"], refresh=False)
+        bar.close()
+        self.logger.close()
+        png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
+        return {"folder": str(self.folder), "counters": dict(c), "eval": last_eval,
+                "learning_curve": str(png)}
+
+    _last_updates = 0
+
+
+def print_summary(summary: dict) -> None:
+    c = summary["counters"]
+    print(f"finished {c['episodes']} episodes, {c['env_steps']} env steps, {c['updates']} "
+          f"updates in {c['elapsed_s']:.0f} s -> {summary['folder']}")
+    if summary.get("eval"):
+        e = summary["eval"]
+        print(f"greedy eval over {int(e['episodes'])} episodes: success {e['success_rate']:.2f}, "
+              f"crash {e['crash_rate']:.2f}, timeout {e['timeout_rate']:.2f}, "
+              f"SPL {e['spl']:.2f}, return {e['return']:.1f}")
+    print(f"learning curve: {summary['learning_curve']}")
