@@ -113,3 +113,16 @@ def test_bad_specs_and_arguments_raise():
     with pytest.raises(ValueError, match=r"expects \(\.\.\., 9\)"):
         MeasurementEncoder(9)(torch.zeros(2, 7))
     assert MeasurementEncoder(9)(torch.zeros(2, 3, 9)).shape == (2, 3, 128)
+
+
+def test_gradients_reach_every_head_parameter():
+    torch.manual_seed(0)
+    actor = make_actor(24, 9, _spec(), hidden=32, depth=2)
+    critic = make_critic(24, 9, 4, hidden=32, depth=2)
+    td = actor(_td(b=8))
+    (td["loc"].sum() + td["scale"].sum() + td["action_log_prob"].sum()).backward()
+    q = critic(td.detach())["state_action_value"]
+    q.sum().backward()
+    for module in (actor, critic):
+        missing = [n for n, p in module.named_parameters() if p.grad is None or not p.grad.any()]
+        assert not missing, f"no gradient reached {missing}"
