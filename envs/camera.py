@@ -151,7 +151,7 @@ class DepthCamera:
         self._pos.copy_(pos)
         self._quat.copy_(quat)
         stream = wp.stream_from_torch(torch.cuda.current_stream(self.scene.device))
-        with wp.ScopedStream(stream):
+        with wp.ScopedStream(stream, sync_enter=False):
             if self._graph is None or self._graph_version != self.scene.version:
                 self._graph = None
                 self._launch_buffers()  # loads the module and warms up outside the capture

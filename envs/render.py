@@ -13,7 +13,8 @@ un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (
 
 Acceleration: the analytic primitives of all envs live in ONE grouped ``wp.Bvh`` (group = env
 index); a ray starts at its env's group root and shrinks ``max_dist`` to the best hit so far, so
-cost grows with the log of the obstacle count. Planes are infinite, so they sit outside the BVH
+cost grows sub-linearly with the obstacle count (CPU: 44 -> 390 geoms per env costs 2.5x, not 9x;
+see ``recipes/bench_render.py``). Planes are infinite, so they sit outside the BVH
 in a short per-env list. Meshes and height fields are world-frame triangles in a grouped
 ``wp.Mesh`` (ray queries) plus a grouped triangle ``wp.Bvh`` (clearance queries, because
 ``wp.mesh_query_point`` cannot start at a group root).
@@ -21,10 +22,13 @@ in a short per-env list. Meshes and height fields are world-frame triangles in a
 
 from __future__ import annotations
 
+import contextlib
+
+import torch
 import warp as wp
 
-# MuJoCo mjtGeom codes (mujoco.mjtGeom); GEOM_NONE marks padding.
-GEOM_NONE = -1
+# MuJoCo mjtGeom codes (mujoco.mjtGeom); padding slots carry geometry.GEOM_NONE (-1), which
+# every kernel skips because it is below GEOM_PLANE / outside [GEOM_SPHERE, GEOM_BOX].
 GEOM_PLANE = 0
 GEOM_HFIELD = 1
 GEOM_SPHERE = 2
@@ -388,27 +392,34 @@ def clearance_kernel(
 # ---------------------------------------------------------------- launchers
 
 
+def torch_stream(device: wp.context.Device):
+    """Scope in which Warp work runs on torch's current CUDA stream (a no-op on CPU).
+
+    Inputs come from torch ops and outputs go to torch ops: sharing torch's stream orders them
+    without host syncs (and lets a CUDA-graph capture on that stream record the launch). No
+    cross-stream sync on entry: all of this package's Warp work runs on torch's stream, and an
+    event wait inserted into a capturing stream could break the capture.
+    """
+    if not device.is_cuda:
+        return contextlib.nullcontext()
+    return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(device.ordinal)), sync_enter=False)
+
+
+
 def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array) -> None:
     """Render z-depth for every env of ``scene`` into ``out`` (N, H, W) float32 metres.
 
     ``cam_pos`` (N,) vec3 and ``cam_quat`` (N,) vec4 (wxyz) are world camera poses;
     ``intrinsics`` = (fx, fy, cx, cy, near, far). Misses read ``far``; hits nearer than ``near``
-    read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device,
-    on the current Warp stream, so it can be captured in a CUDA graph.
+    read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device, on
+    torch's current stream (see :func:`torch_stream`), so it can be captured in a CUDA graph.
     """
     fx, fy, cx, cy, near, far = intrinsics
     w = scene.warp
-    wp.launch(
-        depth_kernel,
-        dim=(out.shape[0], out.shape[1], out.shape[2]),
-        inputs=[
-            w.bvh.id, w.mesh_id, w.env_has_tri, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
-            w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy),
-            float(near), float(far),
-        ],
-        outputs=[out],
-        device=w.device,
-    )
+    inputs = [w.bvh.id, w.mesh_id, w.env_has_tri, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
+              w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far)]
+    with torch_stream(w.device):
+        wp.launch(depth_kernel, dim=tuple(out.shape), inputs=inputs, outputs=[out], device=w.device)
 
 
 def launch_clearance(scene, points: wp.array, max_dist: float, out: wp.array) -> None:
@@ -420,13 +431,7 @@ def launch_clearance(scene, points: wp.array, max_dist: float, out: wp.array) ->
     the result is capped at ``max_dist`` ("nothing within max_dist").
     """
     w = scene.warp
-    wp.launch(
-        clearance_kernel,
-        dim=out.shape[0],
-        inputs=[
-            w.bvh.id, w.tri_bvh_id, w.env_has_tri, w.tri_verts, w.geom_type, w.geom_pos,
-            w.geom_rot, w.geom_size, w.plane_idx, points, float(max_dist),
-        ],
-        outputs=[out],
-        device=w.device,
-    )
+    inputs = [w.bvh.id, w.tri_bvh_id, w.env_has_tri, w.tri_verts, w.geom_type, w.geom_pos, w.geom_rot,
+              w.geom_size, w.plane_idx, points, float(max_dist)]
+    with torch_stream(w.device):
+        wp.launch(clearance_kernel, dim=out.shape[0], inputs=inputs, outputs=[out], device=w.device)

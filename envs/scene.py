@@ -18,6 +18,7 @@ Build one with :meth:`Scene.from_mujoco` (poses after ``mj_forward``: ``geom_xpo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -278,6 +279,11 @@ class Scene:
                                                                        self.geom_rot, self.geom_size))
         self._groups = torch.arange(N, device=self.device, dtype=torch.int32).repeat_interleave(G)
         self._plane_idx = self._plane_index()
+        with render.torch_stream(dev):  # the bounds were written by torch on its stream
+            self._build_structures(dev)
+
+    def _build_structures(self, dev) -> None:
+        N = self.num_envs
         vec3 = wp.vec3
         bvh = wp.Bvh(wp.from_torch(self._lowers, dtype=vec3), wp.from_torch(self._uppers, dtype=vec3),
                      groups=wp.from_torch(self._groups, dtype=wp.int32))
@@ -335,7 +341,8 @@ class Scene:
         lower, upper = geom_aabb(self.geom_type, self.geom_pos, self.geom_rot, self.geom_size)
         self._lowers.copy_(lower.view(-1, 3))
         self._uppers.copy_(upper.view(-1, 3))
-        self.warp.bvh.rebuild()
+        with render.torch_stream(self._wp_device):
+            self.warp.bvh.rebuild()
         plane_idx = self._plane_index()
         if plane_idx.shape == self._plane_idx.shape:
             self._plane_idx.copy_(plane_idx)
@@ -344,15 +351,21 @@ class Scene:
             self.warp.plane_idx = wp.from_torch(plane_idx, dtype=wp.int32)
             self.version += 1
 
-    def clearance(self, points: torch.Tensor, max_distance: float = 10.0) -> torch.Tensor:
+    def clearance(self, points: torch.Tensor, max_distance: float = 10.0, validate: bool = True) -> torch.Tensor:
         """Distance ``(N,)`` from each env's point ``(N, 3)`` to the nearest obstacle surface of that
         env, ground plane included (for crash checks, SPEC §3).
 
         Exact per analytic type (ellipsoids to bisection precision), planes as half-spaces,
         triangles unsigned. Negative inside an analytic geom or below a plane. Geoms farther
         than ``max_distance`` are not examined: the result is capped at ``max_distance``.
+        ``validate`` also checks that the points are finite (a host sync on CUDA).
         """
         pts = self._check_points(points)
+        if validate and not bool(torch.isfinite(pts).all()):
+            bad = torch.nonzero(~torch.isfinite(pts).all(1)).flatten().tolist()
+            raise ValueError(f"points must be finite; rows {bad} are not")
+        if not (math.isfinite(max_distance) and max_distance > 0):
+            raise ValueError(f"max_distance must be a finite number > 0, got {max_distance!r}")
         out = torch.empty(self.num_envs, device=self.device, dtype=torch.float32)
         render.launch_clearance(self, wp.from_torch(pts, dtype=wp.vec3), float(max_distance),
                                 wp.from_torch(out))

@@ -74,3 +74,5 @@ def test_clearance_triangles_and_bad_input():
         scene.clearance(torch.zeros(3, 3))
     with pytest.raises(TypeError):
         scene.clearance(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        scene.clearance(torch.tensor([[0.0, 0.0, float("inf")], [0.0, 0.0, 1.0]]))
