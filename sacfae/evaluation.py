@@ -238,7 +238,7 @@ def _fly_wave(env, policy, count, scene, wave, env_seed, record_from, record_for
         if steps == 0:
             try:
                 td = policy(td)
-            except (RuntimeError, KeyError) as exc:  # shape / key mismatch with this env
+            except (RuntimeError, ValueError, KeyError) as exc:  # shape / key mismatch with this env
                 raise EvaluationError(f"the policy cannot act on this env's observations (depth "
                                       f"{tuple(td['depth'].shape)}, state {tuple(td['state'].shape)}): "
                                       f"{exc}") from exc

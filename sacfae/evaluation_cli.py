@@ -97,13 +97,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             torch.set_num_threads(args.threads)
         if args.checkpoint is not None:
             ckpt = args.checkpoint
-            if not ckpt.is_dir():
-                raise EvaluationError(f"checkpoint folder {str(ckpt)!r} does not exist or is not a folder")
-            output = args.output or ckpt.resolve().parent / f"{ckpt.resolve().name}_eval_seed{args.seed}"
-            if _inside(output, ckpt):
+            if not ckpt.exists():
+                raise EvaluationError(f"checkpoint {str(ckpt)!r} does not exist; pass a run's checkpoint "
+                                      "folder (or its checkpoint.pt)")
+            folder = ckpt if ckpt.is_dir() else ckpt.parent
+            output = args.output or folder.resolve().parent / f"{folder.resolve().name}_eval_seed{args.seed}"
+            if _inside(output, folder):
                 raise EvaluationError(f"--output {str(output)!r} is inside the checkpoint folder "
-                                      f"{str(ckpt)!r}; evaluation never writes there, choose another folder")
-            policy, name = _load_checkpoint(ckpt, args.device), ckpt.resolve().name
+                                      f"{str(folder)!r}; evaluation never writes there, choose another folder")
+            policy, name, trained_env = _load_checkpoint(ckpt, args.device)
+            env_config = {**trained_env, **env_config}  # --env overrides the training settings
         else:
             name, factory = CONTROLLERS[args.policy]
             policy = env_policy(factory)
@@ -121,10 +124,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _load_checkpoint(folder: Path, device):
-    from .checkpoint import CheckpointError, load_policy
+_METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT"}
+
+
+def _load_checkpoint(path: Path, device) -> tuple[Any, str, dict[str, Any]]:
+    """The acting policy, its table name and the env settings it was trained with.
+
+    The eval env takes the training run's ``env.max_steps`` and ``env.options`` (image size,
+    noise, dynamics: what the policy was trained to see), but not its density or batch size.
+    """
+    from .checkpoint import CheckpointError, load_checkpoint, load_policy
+    from .config import ConfigError, config_from_dict
 
     try:
-        return load_policy(folder, device=device)
-    except CheckpointError as exc:
-        raise EvaluationError(f"cannot evaluate checkpoint {str(folder)!r}: {exc}") from exc
+        policy = load_policy(path, device=device)
+        cfg = config_from_dict(load_checkpoint(path, map_location="cpu")["config"])
+    except (CheckpointError, ConfigError) as exc:
+        raise EvaluationError(f"cannot evaluate checkpoint {str(path)!r}: {exc}") from exc
+    folder = path.resolve() if path.is_dir() else path.resolve().parent
+    method = _METHOD_NAMES.get(cfg.model.encoder, f"SAC_{cfg.model.encoder}")
+    return policy, f"{method} [{folder.name}]", {"max_steps": cfg.env.max_steps, **cfg.env.options}

@@ -1,6 +1,5 @@
 """The sacfae-evaluate command line: a tiny end-to-end run and every bad-input path."""
 
-import importlib.util
 import json
 
 import pytest
@@ -81,14 +80,55 @@ def test_output_inside_the_checkpoint_is_refused(capsys, tmp_path):
     assert sorted(p.name for p in ckpt.rglob("*")) == before
 
 
-@pytest.mark.skipif(importlib.util.find_spec("sacfae.checkpoint") is None,
-                    reason="sacfae.checkpoint (the training helper's load_policy) is not in the tree yet")
-def test_incompatible_checkpoint(capsys, tmp_path):
+def test_unreadable_checkpoint(capsys, tmp_path):
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
-    (ckpt / "config.json").write_text('{"not": "a sacfae checkpoint"}')
+    (ckpt / "checkpoint.pt").write_text('{"not": "a sacfae checkpoint"}')
     before = sorted(p.name for p in ckpt.rglob("*"))
     err = _error(capsys, ["--checkpoint", str(ckpt), "--output", str(tmp_path / "out")])
-    assert "cannot evaluate checkpoint" in err and str(ckpt) in err
+    assert "cannot evaluate checkpoint" in err and "not a readable checkpoint" in err
     assert sorted(p.name for p in ckpt.rglob("*")) == before
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    """A real (untrained) checkpoint of tiny networks trained on 32x24 depth, 12-step episodes."""
+    from sacfae.checkpoint import save_checkpoint
+    from sacfae.config import config_to_dict, make_config
+    from sacfae.factories import env_specs, make_agent, make_env
+
+    cfg = make_config("smoke", {"env.options": {"width": 32, "height": 24, "goal_radius": 6.0},
+                                "model.hidden": 32})
+    specs = env_specs(make_env(cfg, "cpu", num_envs=1))
+    agent = make_agent(cfg, specs)
+    folder = tmp_path_factory.mktemp("run") / "checkpoint"
+    save_checkpoint(folder, {"config": config_to_dict(cfg), "specs": specs.to_dict(),
+                             "policy": {"encoder": agent.encoder.state_dict(),
+                                        "actor": agent.actor.state_dict()}})
+    return folder
+
+
+def _snapshot(folder):
+    return sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in folder.rglob("*"))
+
+
+def test_checkpoint_is_evaluated_in_its_training_env_and_left_untouched(checkpoint, capsys):
+    before = _snapshot(checkpoint)
+    rc = main(["--checkpoint", str(checkpoint), "--scenes", "medium", "--episodes", "2", "--videos", "1",
+               "--threads", "1", "--no-progress"])
+    assert rc == 0
+    assert "SAC_FAE [checkpoint] (ours)" in capsys.readouterr().out
+    out = checkpoint.parent / "checkpoint_eval_seed0"  # beside the checkpoint, never inside
+    metrics = json.loads((out / "metrics.json").read_text())
+    env = metrics["config"]["env_config"]
+    assert (env["width"], env["height"], env["max_steps"]) == (32, 24, 12)
+    assert metrics["scenes"]["medium"]["SR"]["n"] == 2
+    assert _snapshot(checkpoint) == before
+
+
+def test_checkpoint_in_an_incompatible_env(checkpoint, capsys, tmp_path):
+    err = _error(capsys, ["--checkpoint", str(checkpoint), "--scenes", "simple", "--episodes", "1",
+                          "--env", "width=64", "--output", str(tmp_path / "out"), "--no-progress"])
+    assert "cannot act on this env's observations (depth (1, 4, 24, 64)" in err
     assert not (tmp_path / "out").exists()
