@@ -59,7 +59,9 @@ def _uv_sphere(n_lat: int, n_lon: int) -> torch.Tensor:
     P = torch.stack([th.sin()[:, None] * ph.cos()[None], th.sin()[:, None] * ph.sin()[None],
                      th.cos()[:, None].expand(-1, n_lon + 1)], -1)
     a, b, c, d = P[:-1, :-1], P[:-1, 1:], P[1:, 1:], P[1:, :-1]
-    return torch.cat([torch.stack([a, b, c], -2).reshape(-1, 3, 3), torch.stack([a, c, d], -2).reshape(-1, 3, 3)])
+    tris = torch.cat([torch.stack([a, b, c], -2).reshape(-1, 3, 3), torch.stack([a, c, d], -2).reshape(-1, 3, 3)])
+    area = torch.linalg.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]).norm(dim=-1)
+    return tris[area > 1e-9]  # the pole bands' degenerate halves
 
 
 def _unit_cylinder(n: int) -> torch.Tensor:

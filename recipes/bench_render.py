@@ -6,7 +6,8 @@ random position in the forest, random yaw):
   (a) warp-bvh   this renderer: analytic primitives in one grouped wp.Bvh (sacfae.envs.DepthCamera;
                  CUDA-graph replay on GPU)
   (b) mesh       Aerial-Gym style: each env's forest tessellated into its own wp.Mesh (primitives
-                 as 16-segment triangle meshes, the ground as two triangles), wp.mesh_query_ray
+                 as triangle meshes of --mesh-segments facets per circle, default 16; the ground
+                 as two triangles), wp.mesh_query_ray
   (c) brute      every primitive of the env tested per ray, no acceleration structure
   (d) mujoco     mujoco.mj_multiRay on the CPU, one thread, on a sample of envs (rays/s only
                  depends on the scene, so a sample gives the rate)
@@ -117,22 +118,20 @@ def agreement(out: torch.Tensor, ref: torch.Tensor | None) -> float:
     return float("nan") if ref is None else (torch.abs(out - ref) <= 1e-3).float().mean().item()
 
 
-def build_meshes(scene: Scene, ground_half: float) -> list[wp.Mesh]:
-    """One wp.Mesh per env (Aerial Gym keeps one mesh per env and indexes them by id)."""
-    meshes = []
-    G = scene.geom_type.shape[1]
-    tris, geom_idx = primitive_triangles(scene.geom_type.view(-1), scene.geom_pos.view(-1, 3),
-                                         scene.geom_rot.view(-1, 3, 3), scene.geom_size.view(-1, 3))
-    env_of = geom_idx // G
-    order = torch.argsort(env_of, stable=True)
-    tris, env_of = tris[order], env_of[order]
-    counts = torch.bincount(env_of, minlength=scene.num_envs).tolist()
+def build_meshes(scene: Scene, ground_half: float, segments: int) -> list[wp.Mesh]:
+    """One wp.Mesh per env (Aerial Gym keeps one mesh per env and indexes them by id).
+
+    Tessellated env by env so that 4096 complex forests (~50 k triangles each) never sit in
+    memory twice; the infinite ground plane becomes a square of half-side ``ground_half``.
+    """
     h = ground_half
     ground = torch.tensor([[[-h, -h, 0], [h, -h, 0], [h, h, 0]], [[-h, -h, 0], [h, h, 0], [-h, h, 0]]],
                           device=scene.device)
-    for env_tris in torch.split(tris, counts):
-        t = torch.cat([env_tris, ground])  # forests carry an infinite ground plane: a big square here
-        pts = t.reshape(-1, 3).contiguous()
+    meshes = []
+    for e in range(scene.num_envs):
+        tris, _ = primitive_triangles(scene.geom_type[e], scene.geom_pos[e], scene.geom_rot[e], scene.geom_size[e],
+                                      segments=segments)
+        pts = torch.cat([tris, ground]).reshape(-1, 3).contiguous()
         idx = torch.arange(pts.shape[0], dtype=torch.int32, device=scene.device)
         meshes.append(wp.Mesh(points=wp.from_torch(pts, dtype=wp.vec3), indices=wp.from_torch(idx, dtype=wp.int32)))
     return meshes
@@ -167,6 +166,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--densities", default="simple,medium,complex")
     parser.add_argument("--methods", default="warp-bvh,mesh,brute,mujoco")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--mesh-segments", type=int, default=16, help="facets per circle in the mesh baseline")
     parser.add_argument("--mujoco-sample", type=int, default=2, help="envs timed with mj_multiRay")
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--height", type=int, default=120)
@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 ref = out.clone()
                 agree["warp-bvh"] = 1.0
             if "mesh" in methods:
-                meshes = build_meshes(scene, ground_half=half + 100.0)
+                meshes = build_meshes(scene, ground_half=half + 100.0, segments=args.mesh_segments)
                 ids = wp.array([m.id for m in meshes], dtype=wp.uint64, device=wp_device)
 
                 def run_mesh():
