@@ -322,7 +322,9 @@ class Scene:
         """Replace the analytic geoms of envs ``env_ids`` (K,) with ``(K, G, ...)`` tensors, same G.
 
         Vectorised (no loop over envs); the BVH is rebuilt in place from the new bounds, so its
-        id (and any CUDA graph holding it) stays valid. Triangles are left as they are.
+        id (and any CUDA graph holding it) stays valid. Triangles are left as they are, and so are
+        the colours when ``geom_rgba`` is None. Validation reads a few flags back to the host
+        (a sync on CUDA): call it at resets, not every step.
         """
         env_ids = torch.as_tensor(env_ids, device=self.device)
         if env_ids.dtype.is_floating_point or env_ids.dtype == torch.bool or env_ids.dim() != 1:
@@ -335,8 +337,10 @@ class Scene:
                                                         num_envs=K)
         if types.shape[1] != self.geom_type.shape[1]:
             raise ValueError(f"set_geoms needs the scene's padded G = {self.geom_type.shape[1]}, got {types.shape[1]}")
-        for dst, src in ((self.geom_type, types), (self.geom_pos, pos), (self.geom_rot, rot),
-                         (self.geom_size, size), (self.geom_rgba, rgba)):
+        pairs = [(self.geom_type, types), (self.geom_pos, pos), (self.geom_rot, rot), (self.geom_size, size)]
+        if geom_rgba is not None:  # colours are kept when not given
+            pairs.append((self.geom_rgba, rgba))
+        for dst, src in pairs:
             dst[env_ids] = src
         lower, upper = geom_aabb(self.geom_type, self.geom_pos, self.geom_rot, self.geom_size)
         self._lowers.copy_(lower.view(-1, 3))

@@ -90,6 +90,8 @@ def test_bad_inputs_raise():
         cam.render(pos, torch.zeros(2, 4))
     with pytest.raises(ValueError, match="out"):
         cam.render(pos, quat, out=torch.empty(2, 120, 161))
+    with pytest.raises(ValueError, match="scene on cpu"):
+        cam.render(pos.to("meta"), quat)
     with pytest.raises(ValueError, match="hfov"):
         DepthCamera(cam.scene, hfov_deg=180.0)
 

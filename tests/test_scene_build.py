@@ -48,6 +48,17 @@ def test_replicated_and_per_env_models():
         Scene.from_mujoco([XML_A, XML_B], num_envs=3)
 
 
+def test_triangles_stay_in_their_env():
+    """Env 0 holds a mesh in front of the camera, env 1 none: env 1 must not see it."""
+    with_mesh = """<mujoco><asset><mesh name="m" vertex="0 -1 0  0 1 0  0 0 2  0.3 0 1"/></asset>
+      <worldbody><geom type="mesh" mesh="m" pos="2 0 0"/></worldbody></mujoco>"""
+    mixed = Scene.from_mujoco([with_mesh, XML_B, with_mesh])
+    d = render(mixed)
+    assert torch.equal(d[1], render(Scene.from_mujoco(XML_B))[0])
+    alone = render(Scene.from_mujoco(with_mesh))[0]
+    assert torch.equal(d[0], alone) and torch.equal(d[2], alone) and (alone < 15).sum() > 500
+
+
 def test_geomgroup_and_invisible_geoms_are_dropped_like_mj_ray():
     full = Scene.from_mujoco(XML_A)
     assert sorted(full.geom_type[0].tolist()) == [0, 2]  # the alpha-0 box is gone
