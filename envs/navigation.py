@@ -40,6 +40,7 @@ default). Partial resets are masked tensor ops; only forest regeneration
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import torch
@@ -65,6 +66,16 @@ EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_leng
 def normalize_depth(depth: torch.Tensor, far: float) -> torch.Tensor:
     """Network input normalisation (SPEC §2), the one place it happens: ``depth / far`` in [0, 1]."""
     return (depth / far).clamp_(0.0, 1.0)
+
+
+def _forest_config(density, overrides: dict) -> ForestConfig:
+    accepted = sorted(f.name for f in dataclasses.fields(ForestConfig) if f.name != "density")
+    unknown = sorted(set(overrides) - set(accepted))
+    if "density" in overrides:
+        raise ValueError("set the forest density with ForestNavEnv(density=...), not forest={'density': ...}")
+    if unknown:
+        raise ValueError(f"unknown ForestConfig key(s) {unknown} in forest=...; accepted: {accepted}")
+    return ForestConfig(density=density, **overrides)
 
 
 class ForestNavEnv(EnvBase):
@@ -105,7 +116,7 @@ class ForestNavEnv(EnvBase):
         self.scene = scene
         self.num_envs = num_envs
         self.density = density
-        self.forest_config = ForestConfig(**{"density": density, **cfg.forest})
+        self.forest_config = _forest_config(density, cfg.forest)
         self._dyn = cfg.dynamics_params()
         self._limit_xy = self.forest_config.half_extent + cfg.boundary_margin
         self._home = torch.tensor([0.0, 0.0, self.config.altitude], device=self.device).expand(num_envs, 3)

@@ -229,6 +229,8 @@ def test_config_keys_and_presets_checked():
         NavConfig(initial_yaw="north")
     with pytest.raises(ValueError, match="unknown forest density"):
         ForestNavEnv(num_envs=1, density="dense")
+    with pytest.raises(ValueError, match="unknown ForestConfig key.*'radius'.*accepted.*half_extent"):
+        ForestNavEnv(num_envs=1, forest={"radius": 3.0})
     assert NavConfig.from_preset("oracle").depth_noise_variance == 0.0
     env = ForestNavEnv(num_envs=1, density=0.0, preset="realistic", max_steps=9)
     assert env.config.latency_steps == 1 and env.config.camera_tilt and env.config.max_steps == 9
