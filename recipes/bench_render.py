@@ -15,8 +15,8 @@ random position in the forest, random yaw):
 Timing: one warm-up call (compiles/loads kernels, captures the graph), then ``--repeats`` timed
 calls each ended by ``wp.synchronize_device``; the table reports the median. rays/s counts
 N·H·W rays per call; frames/s counts N images per call; ``x(a)`` is the method's time over (a)'s;
-``agree`` the fraction of pixels within 1 mm of (a)'s image (brute force must give 1.000; the
-mesh baseline differs by its facets). ``--timer cpu`` times process CPU time instead of wall
+``agree`` the fraction of pixels within max(1 mm, 1 % of depth) of (a)'s image (brute force
+gives 1.000; the mesh baseline differs by its facets, mostly at silhouettes). ``--timer cpu`` times process CPU time instead of wall
 time (CPU only): fair per-core numbers when other jobs share the machine.
 
     python recipes/bench_render.py                                  # CPU, small
@@ -114,8 +114,10 @@ def timed(fn, repeats: int, device, clock=time.perf_counter) -> float:
 
 
 def agreement(out: torch.Tensor, ref: torch.Tensor | None) -> float:
-    """Fraction of pixels within 1 mm of (a)'s image (NaN without (a))."""
-    return float("nan") if ref is None else (torch.abs(out - ref) <= 1e-3).float().mean().item()
+    """Fraction of pixels within max(1 mm, 1 % of depth) of (a)'s image (NaN without (a))."""
+    if ref is None:
+        return float("nan")
+    return (torch.abs(out - ref) <= torch.clamp(0.01 * ref, min=1e-3)).float().mean().item()
 
 
 def build_meshes(scene: Scene, ground_half: float, segments: int) -> list[wp.Mesh]:
@@ -139,12 +141,13 @@ def build_meshes(scene: Scene, ground_half: float, segments: int) -> list[wp.Mes
 
 def bench_mujoco(scene: Scene, cam: DepthCamera, pos, quat, sample: int, repeats: int,
                  clock=time.perf_counter) -> float:
-    """Seconds per frame of mj_multiRay (one CPU thread), median over a sample of envs."""
+    """Mean seconds per frame of mj_multiRay (one CPU thread) over the first ``sample`` envs (each
+    env's median over repeats); with ``sample >= N`` the same views as (a) are timed."""
     U, V = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
     body = np.stack([np.ones_like(U), (cam.cx - U) / cam.fx, (cam.cy - V) / cam.fy], -1).reshape(-1, 3)
     nray = body.shape[0]
     dist, geomid = np.zeros(nray), np.zeros(nray, np.int32)
-    per_frame = []
+    per_env = []
     for e in range(min(sample, scene.num_envs)):
         model = mujoco.MjModel.from_xml_string(scene.to_mjcf(e))
         data = mujoco.MjData(model)
@@ -152,11 +155,13 @@ def bench_mujoco(scene: Scene, cam: DepthCamera, pos, quat, sample: int, repeats
         rot = quat_to_matrix(quat[e].double().cpu()).numpy()
         vec = (body @ rot.T).ravel()
         p = pos[e].double().cpu().numpy()
+        times = []
         for _ in range(max(1, repeats // 2)):
             t0 = clock()
             mujoco.mj_multiRay(model, data, p, vec, None, 1, -1, geomid, dist, None, nray, 1e6)
-            per_frame.append(clock() - t0)
-    return statistics.median(per_frame)
+            times.append(clock() - t0)
+        per_env.append(statistics.median(times))
+    return statistics.fmean(per_env)
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -167,7 +172,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--methods", default="warp-bvh,mesh,brute,mujoco")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--mesh-segments", type=int, default=16, help="facets per circle in the mesh baseline")
-    parser.add_argument("--mujoco-sample", type=int, default=2, help="envs timed with mj_multiRay")
+    parser.add_argument("--mujoco-sample", type=int, default=16, help="envs timed with mj_multiRay (first k)")
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--height", type=int, default=120)
     parser.add_argument("--csv", default=None)
@@ -187,7 +192,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     methods = args.methods.split(",")
     rows = []
     print(f"device={device} ({wp_device.name}), {args.width}x{args.height}, median of {args.repeats}, "
-          f"{args.timer} clock; mujoco = mj_multiRay, 1 CPU thread, {args.mujoco_sample} env(s) sampled")
+          f"{args.timer} clock; mujoco = mj_multiRay, 1 CPU thread, first {args.mujoco_sample} env(s) timed")
     header = f"{'density':>8} {'G':>4} {'envs':>6} {'method':>9} {'ms/call':>9} {'Mrays/s':>9} {'frames/s':>10} {'x(a)':>7} {'agree':>7}"
     print(header)
     print("-" * len(header))
