@@ -12,8 +12,9 @@ Train and test stacks come from different forests (different seeds).
 
 Training: every model gets the same data order, batch size, number of Adam steps and learning
 rate, and the plain mean-squared pixel error as its loss (no SAC-AE latent penalty, so only the
-architectures differ). Reported on the held-out stacks: MSE of normalised depth, RMSE and MAE in
-metres, and, for scale, the error of always predicting the training set's mean stack.
+architectures differ); "train MSE" is the mean loss of the last 10 batches. Reported on the
+held-out stacks: MSE of normalised depth, RMSE and MAE in metres, and, for scale, the error of
+always predicting the training set's mean stack.
 """
 
 from __future__ import annotations
@@ -93,6 +94,7 @@ def train_and_measure(name, train, test, args, device) -> dict[str, float]:
     enc.train(), dec.train()
     sync()
     t0 = time.perf_counter()
+    losses = []
     for _ in range(args.steps):
         idx = torch.randint(len(train), (args.batch,), generator=order)
         x = train[idx]
@@ -100,6 +102,7 @@ def train_and_measure(name, train, test, args, device) -> dict[str, float]:
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        losses.append(loss.detach())
     sync()
     step_ms = (time.perf_counter() - t0) / max(args.steps, 1) * 1e3
     enc.eval(), dec.eval()
@@ -107,7 +110,7 @@ def train_and_measure(name, train, test, args, device) -> dict[str, float]:
         err = torch.cat([dec(enc(xb)) - xb for xb in test.split(args.batch)])
     return {
         "params": sum(p.numel() for p in params),
-        "train_mse": float(loss),
+        "train_mse": float(torch.stack(losses[-10:]).mean()),  # last 10 batches
         "test_mse": float(err.pow(2).mean()),
         "rmse_m": float(err.pow(2).mean().sqrt()) * args.far,
         "mae_m": float(err.abs().mean()) * args.far,
