@@ -61,11 +61,13 @@ class GaussianNoise:
         if generator is not None and generator.device.type != depth.device.type:
             raise ValueError(f"generator is on {generator.device}, depth on {depth.device}; "
                              f"pass a generator on the camera's device")
-        std = torch.full_like(depth, math.sqrt(cfg.variance))
-        if cfg.range_std_ratio > 0:
-            std = torch.sqrt(std * std + (cfg.range_std_ratio * depth) ** 2)
         noise = torch.randn(depth.shape, generator=generator, device=depth.device, dtype=depth.dtype)
-        depth.addcmul_(noise, std).clamp_(near, far)
+        if cfg.range_std_ratio > 0:
+            std = torch.sqrt(cfg.variance + (cfg.range_std_ratio * depth) ** 2)
+            depth.addcmul_(noise, std)
+        else:  # constant std: no per-pixel std tensor
+            depth.add_(noise, alpha=math.sqrt(cfg.variance))
+        depth.clamp_(near, far)
         if cfg.dropout > 0:
             drop = torch.rand(depth.shape, generator=generator, device=depth.device) < cfg.dropout
             depth.masked_fill_(drop, far if cfg.dropout_value is None else cfg.dropout_value)

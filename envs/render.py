@@ -308,7 +308,7 @@ def depth_kernel(
     # In:
     bvh_id: wp.uint64,
     mesh_id: wp.uint64,
-    env_has_tri: wp.array(dtype=wp.int32),
+    env_root: wp.array2d(dtype=wp.int32),
     geom_type: wp.array(dtype=wp.int32),
     geom_pos: wp.array(dtype=wp.vec3),
     geom_rot: wp.array(dtype=wp.mat33),
@@ -335,7 +335,7 @@ def depth_kernel(
             t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
             if t >= 0.0 and t < best:
                 best = t
-    query = wp.bvh_query_ray(bvh_id, o, d, wp.bvh_get_group_root(bvh_id, env))
+    query = wp.bvh_query_ray(bvh_id, o, d, env_root[env, 0])
     i = int(0)
     while wp.bvh_query_next(query, i, best):
         gt = geom_type[i]
@@ -343,8 +343,8 @@ def depth_kernel(
             t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
             if t >= 0.0 and t < best:
                 best = t
-    if env_has_tri[env] != 0:
-        hit = wp.mesh_query_ray(mesh_id, o, d, best, wp.mesh_get_group_root(mesh_id, env))
+    if env_root[env, 1] >= 0:
+        hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
         if hit.result and hit.t < best:
             best = hit.t
     depth[env, v, u] = wp.max(best, near)
@@ -355,7 +355,7 @@ def clearance_kernel(
     # In:
     bvh_id: wp.uint64,
     tri_bvh_id: wp.uint64,
-    env_has_tri: wp.array(dtype=wp.int32),
+    env_root: wp.array2d(dtype=wp.int32),
     tri_verts: wp.array(dtype=wp.vec3),
     geom_type: wp.array(dtype=wp.int32),
     geom_pos: wp.array(dtype=wp.vec3),
@@ -375,18 +375,37 @@ def clearance_kernel(
         if g >= 0:
             best = wp.min(best, geom_distance(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], p))
     r = wp.vec3(max_dist)
-    query = wp.bvh_query_aabb(bvh_id, p - r, p + r, wp.bvh_get_group_root(bvh_id, env))
+    query = wp.bvh_query_aabb(bvh_id, p - r, p + r, env_root[env, 0])
     i = int(0)
     while wp.bvh_query_next(query, i):
         gt = geom_type[i]
         if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
             best = wp.min(best, geom_distance(gt, geom_pos[i], geom_rot[i], geom_size[i], p))
-    if env_has_tri[env] != 0:
-        tq = wp.bvh_query_aabb(tri_bvh_id, p - r, p + r, wp.bvh_get_group_root(tri_bvh_id, env))
+    if env_root[env, 2] >= 0:
+        tq = wp.bvh_query_aabb(tri_bvh_id, p - r, p + r, env_root[env, 2])
         j = int(0)
         while wp.bvh_query_next(tq, j):
             best = wp.min(best, triangle_distance(p, tri_verts[3 * j], tri_verts[3 * j + 1], tri_verts[3 * j + 2]))
     clearance[env] = best
+
+
+@wp.kernel
+def group_root_kernel(
+    # In:
+    bvh_id: wp.uint64,
+    mesh_id: wp.uint64,
+    tri_bvh_id: wp.uint64,
+    env_has_tri: wp.array(dtype=wp.int32),
+    # Out:
+    env_root: wp.array2d(dtype=wp.int32),
+):
+    env = wp.tid()
+    env_root[env, 0] = wp.bvh_get_group_root(bvh_id, env)
+    env_root[env, 1] = -1
+    env_root[env, 2] = -1
+    if env_has_tri[env] != 0:
+        env_root[env, 1] = wp.mesh_get_group_root(mesh_id, env)
+        env_root[env, 2] = wp.bvh_get_group_root(tri_bvh_id, env)
 
 
 # ---------------------------------------------------------------- launchers
@@ -416,7 +435,7 @@ def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple
     """
     fx, fy, cx, cy, near, far = intrinsics
     w = scene.warp
-    inputs = [w.bvh.id, w.mesh_id, w.env_has_tri, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
+    inputs = [w.bvh.id, w.mesh_id, w.env_root, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
               w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far)]
     with torch_stream(w.device):
         wp.launch(depth_kernel, dim=tuple(out.shape), inputs=inputs, outputs=[out], device=w.device)
@@ -431,7 +450,20 @@ def launch_clearance(scene, points: wp.array, max_dist: float, out: wp.array) ->
     the result is capped at ``max_dist`` ("nothing within max_dist").
     """
     w = scene.warp
-    inputs = [w.bvh.id, w.tri_bvh_id, w.env_has_tri, w.tri_verts, w.geom_type, w.geom_pos, w.geom_rot,
+    inputs = [w.bvh.id, w.tri_bvh_id, w.env_root, w.tri_verts, w.geom_type, w.geom_pos, w.geom_rot,
               w.geom_size, w.plane_idx, points, float(max_dist)]
     with torch_stream(w.device):
         wp.launch(clearance_kernel, dim=out.shape[0], inputs=inputs, outputs=[out], device=w.device)
+
+
+def launch_group_roots(scene, out: wp.array) -> None:
+    """Each env's subtree roots into ``out`` (N, 3) int32: analytic BVH, triangle mesh, triangle BVH
+    (-1 where the env has no triangles).
+
+    Looking a group root up costs two binary searches and a walk to the common ancestor; the
+    renderer would pay it per ray, so the scene computes the roots once per (re)build instead.
+    """
+    w = scene.warp
+    inputs = [w.bvh.id, w.mesh_id, w.tri_bvh_id, w.env_has_tri]
+    with torch_stream(w.device):
+        wp.launch(group_root_kernel, dim=out.shape[0], inputs=inputs, outputs=[out], device=w.device)

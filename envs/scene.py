@@ -63,6 +63,7 @@ class WarpScene:
     geom_size: wp.array
     plane_idx: wp.array
     env_has_tri: wp.array
+    env_root: wp.array
     tri_verts: wp.array
     mesh: wp.Mesh | None
     mesh_id: int
@@ -304,6 +305,7 @@ class Scene:
             tri_verts = wp.from_torch(self._tri_points, dtype=vec3)
         else:
             tri_verts = wp.zeros(3, dtype=vec3, device=dev)
+        self._env_root = torch.empty(N, 3, dtype=torch.int32, device=self.device)
         self.warp = WarpScene(
             device=dev, bvh=bvh,
             geom_type=wp.from_torch(self.geom_type.view(-1), dtype=wp.int32),
@@ -312,9 +314,11 @@ class Scene:
             geom_size=wp.from_torch(self.geom_size.view(-1, 3), dtype=vec3),
             plane_idx=wp.from_torch(self._plane_idx, dtype=wp.int32),
             env_has_tri=wp.from_torch(self._env_has_tri, dtype=wp.int32),
+            env_root=wp.from_torch(self._env_root, dtype=wp.int32),
             tri_verts=tri_verts, mesh=mesh, mesh_id=mesh.id if mesh else 0,
             tri_bvh=tri_bvh, tri_bvh_id=tri_bvh.id if tri_bvh else 0,
         )
+        render.launch_group_roots(self, self.warp.env_root)
 
     # ------------------------------------------------------------------ updates and queries
 
@@ -347,6 +351,7 @@ class Scene:
         self._uppers.copy_(upper.view(-1, 3))
         with render.torch_stream(self._wp_device):
             self.warp.bvh.rebuild()
+        render.launch_group_roots(self, self.warp.env_root)  # in place: captured graphs stay valid
         plane_idx = self._plane_index()
         if plane_idx.shape == self._plane_idx.shape:
             self._plane_idx.copy_(plane_idx)
