@@ -27,6 +27,7 @@ import torch
 import warp as wp
 
 from . import render
+from .clearance import launch_clearance
 from .geometry import GEOM_NONE
 from .mujoco_import import UnsupportedGeomError, extract_model_geoms, load_model
 
@@ -376,7 +377,7 @@ class Scene:
         if not (math.isfinite(max_distance) and max_distance > 0):
             raise ValueError(f"max_distance must be a finite number > 0, got {max_distance!r}")
         out = torch.empty(self.num_envs, device=self.device, dtype=torch.float32)
-        render.launch_clearance(self, wp.from_torch(pts, dtype=wp.vec3), float(max_distance),
+        launch_clearance(self, wp.from_torch(pts, dtype=wp.vec3), float(max_distance),
                                 wp.from_torch(out))
         return out
 

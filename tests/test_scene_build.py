@@ -1,7 +1,6 @@
 """Scene construction (MuJoCo inputs, geom groups, errors), batching, set_geoms and to_mjcf."""
 
 import mujoco
-import numpy as np
 import pytest
 import torch
 
