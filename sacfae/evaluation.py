@@ -15,6 +15,8 @@ time that depends on the policy). Episode ``i`` is slot ``i % num_envs`` of wave
 ``i // num_envs``; slots past ``episodes`` in the last wave are not counted. Hence two policies
 evaluated with the same ``seed``, ``num_envs``, ``device`` and ``env_config`` see identical
 forests and goals (a test checks it). Keep ``num_envs`` (default 10) equal across methods.
+Forests are drawn on the CPU and match across devices; goals and sensor noise come from the
+env's generator on its device, so compare methods evaluated on the same device.
 
 Learned policies act deterministically (``ExplorationType.DETERMINISTIC``: the tanh of the
 mean), in ``eval()`` mode, without gradients.
@@ -44,6 +46,8 @@ __all__ = [
     "EPISODE_KEYS",
     "evaluate",
     "wave_seed",
+    "env_policy",
+    "make_env",
     "main",
     "format_table2",
     "PAPER_TABLE2",
@@ -225,8 +229,7 @@ def _fly_wave(env, policy, count, scene, wave, env_seed, record_from, record_for
     active[:count] = True
     paths = [[p] for p in _positions(env).detach().cpu().numpy().copy()]
     goals = _goals(env).detach().cpu().numpy().copy()
-    first = [record_from + s < record_forests for s in range(n)]
-    forests = {s: _forest(env, s) for s in range(count) if first[s]}
+    forests = {s: _forest(env, s) for s in range(count) if record_from + s < record_forests}
     keep_depth = {s for s in range(count) if record_from + s < record_videos}
     frames = {s: [] for s in keep_depth}
     finished: dict[int, Episode] = {}
@@ -288,8 +291,9 @@ def evaluate(
 
     Args:
         policy: a TensorDict policy, or a callable accepted by :func:`sacfae.policies.as_policy`;
-            or a function ``policy(env) -> policy`` when it needs the env (e.g. spec bounds) —
-            pass it as ``policy=lambda env: RandomPolicy(env.action_spec)`` (then ``name`` it).
+            or, when it needs the env (spec bounds, command ranges), a factory marked with
+            :func:`env_policy`: ``env_policy(lambda env: RandomPolicy(env.action_spec))``,
+            called once per scene.
         scenes: names among ``simple``, ``medium``, ``complex`` (or a comma-separated string).
         episodes: completed episodes per scene (exactly; extra slots of the last wave are ignored).
         seed: base seed of :func:`wave_seed`; the same seed gives the same forests and goals.
@@ -303,6 +307,7 @@ def evaluate(
     """
     scenes = _check_scenes(scenes)
     episodes = _check_count(episodes, "episodes")
+    wave_seed(seed, scenes[0], 0)  # validates the seed before any env is built
     num_envs = _check_count(num_envs if num_envs is not None else min(DEFAULT_NUM_ENVS, episodes), "num_envs")
     num_envs = min(num_envs, episodes)
     for value, label in ((record_forests, "record_forests"), (record_videos, "record_videos")):

@@ -75,7 +75,10 @@ def footprints(forest: dict[str, np.ndarray]) -> list[tuple[np.ndarray, float, f
         world = np.asarray(pos, dtype=float) + local @ np.asarray(rot, dtype=float).T
         xy = world[:, :2]
         support = xy[np.argmax(xy @ directions.T, axis=0)]  # (directions, 2), in angular order
-        keep = np.r_[True, np.any(np.abs(np.diff(support, axis=0)) > 1e-9, axis=1)]
+        # Neighbouring directions often share a support point (box corners): drop repeats,
+        # the wrap-around one included.
+        keep = np.any(np.abs(support - np.roll(support, 1, axis=0)) > 1e-9, axis=1)
+        keep[0] |= not keep.any()
         out.append((support[keep], float(world[:, 2].min()), float(world[:, 2].max())))
     triangles = forest.get("triangles")
     if triangles is not None:
@@ -84,7 +87,12 @@ def footprints(forest: dict[str, np.ndarray]) -> list[tuple[np.ndarray, float, f
     return out
 
 
-def _draw_episode(ax, episode: "Episode") -> None:
+def _reach(episode: "Episode") -> float:
+    """Half side of a square view around home that holds the path and the goal."""
+    return float(max(np.abs(episode.trajectory[:, :2]).max(), np.abs(episode.goal[:2]).max()) + 3.0)
+
+
+def _draw_episode(ax, episode: "Episode", reach: float) -> None:
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Circle
 
@@ -99,9 +107,10 @@ def _draw_episode(ax, episode: "Episode") -> None:
     colour = _OUTCOME_COLOURS[episode.outcome]
     ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.6)
     ax.plot(*path[0, :2], marker="o", color="k", ms=4)
+    if episode.outcome == "crash":
+        ax.plot(*path[-1, :2], marker="x", color=colour, ms=7, mew=2)
     ax.add_patch(Circle(tuple(episode.goal[:2]), 1.0, fill=False, color="#2166ac", lw=1.2))
     ax.plot(*episode.goal[:2], marker="*", color="#2166ac", ms=8)
-    reach = max(np.abs(path[:, :2]).max(), np.abs(episode.goal[:2]).max()) + 3.0
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
@@ -112,7 +121,8 @@ def _draw_episode(ax, episode: "Episode") -> None:
 
 
 def plot_trajectories(episodes: list["Episode"], path: Path, title: str) -> Path:
-    """A grid of top-down views, one per episode, over that episode's forest (x right, y up)."""
+    """A grid of top-down views, one per episode, over that episode's forest (world x right,
+    y up; black dot home, blue star and 1 m circle the goal, x where a crash ended the flight)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -123,8 +133,9 @@ def plot_trajectories(episodes: list["Episode"], path: Path, title: str) -> Path
     cols = min(3, len(episodes))
     rows = math.ceil(len(episodes) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 3.3 * rows), squeeze=False)
+    reach = max(_reach(e) for e in episodes)  # one scale for every panel
     for ax, episode in zip(axes.flat, episodes):
-        _draw_episode(ax, episode)
+        _draw_episode(ax, episode, reach)
     for ax in list(axes.flat)[len(episodes):]:
         ax.axis("off")
     fig.suptitle(title, fontsize=9)

@@ -2,6 +2,7 @@
 policies, deterministic acting, output files, bad input (sacfae.evaluation)."""
 
 import csv
+import dataclasses
 import json
 
 import imageio.v3 as iio
@@ -14,9 +15,9 @@ from torchrl.envs.utils import ExplorationType, exploration_type
 from sacfae.evaluation import EvaluationError, env_policy, evaluate, wave_seed
 from sacfae.policies import GoalSeekingPolicy, RandomPolicy
 
-# Small images, a 8 m goal circle in a 24 m forest and 100-step episodes: every outcome occurs,
-# and all evaluations here take a few seconds on one core.
-TINY = dict(width=32, height=24, max_steps=100, goal_radius=8.0, forest={"half_extent": 12.0})
+# Small images, a 6 m goal circle in a 20 m forest and 70-step episodes: successes and failures
+# both occur, and all evaluations here take a few CPU seconds on one core.
+TINY = dict(width=32, height=24, max_steps=70, goal_radius=6.0, forest={"half_extent": 10.0})
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -95,9 +96,8 @@ def test_a_second_run_is_identical(goal_result):
 
 
 def test_files_written(goal_result, tmp_path):
-    written = goal_result.write(tmp_path / "out", videos=1, plots=2)
     out = tmp_path / "out"
-    with open(out / "episodes.csv") as f:
+    with open(goal_result.write(out, videos=0, plots=0)["csv"][0]) as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 9
     assert {"scene", "episode", "env_seed", "outcome", "success", "path_length", "max_speed"} <= set(rows[0])
@@ -106,11 +106,14 @@ def test_files_written(goal_result, tmp_path):
     assert "| GoalSeeking |" in md and "SAC_FAE (paper)" in md and "GoalSeeking (ours)" in md
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["scenes"]["medium"]["SR"]["n"] == 3 and metrics["config"]["num_envs"] == 2
-    assert sorted(p.name for p in written["plots"]) == [f"trajectories_{s}.png" for s in ("complex", "medium", "simple")]
-    for png in written["plots"]:
-        image = iio.imread(png)
-        assert image.ndim == 3 and image.shape[0] > 100 and image.std() > 0
-    assert len(written["videos"]) == 3
+    # Plots and GIFs (matplotlib is slow to start: one scene only).
+    simple = dataclasses.replace(goal_result, episodes={"simple": goal_result.episodes["simple"]},
+                                 metrics={"simple": goal_result.metrics["simple"]})
+    written = simple.write(out, videos=1, plots=2)
+    assert [p.name for p in written["plots"]] == ["trajectories_simple.png"]
+    image = iio.imread(written["plots"][0])
+    assert image.ndim == 3 and image.shape[0] > 100 and image.std() > 0
+    assert len(written["videos"]) == 1
     first = goal_result.episodes["simple"][0]
     gif = iio.imread(out / "videos" / f"simple_000_{first.outcome}.gif")
     # One GIF frame per camera frame (10 Hz), each shown for as long as the policy saw it.
