@@ -187,6 +187,22 @@ def ray_geom(gtype: int, pos: wp.vec3, rot: wp.mat33, size: wp.vec3, o: wp.vec3,
 
 
 @wp.func
+def pixel_of(p: int, width: int, tile_w: int, tile_h: int) -> wp.vec2i:
+    """(row, column) of a camera's p-th thread: row-major if tile_w == 0, else tile by tile.
+
+    With tiles of tile_w × tile_h pixels (dividing the image), the 32 threads of a CUDA warp trace
+    a compact 8×4 patch of rays instead of a 32×1 strip, so they traverse the BVH more alike.
+    """
+    if tile_w == 0:
+        return wp.vec2i(p / width, p % width)
+    lanes = tile_w * tile_h
+    tile = p / lanes
+    lane = p % lanes
+    tiles_x = width / tile_w
+    return wp.vec2i((tile / tiles_x) * tile_h + lane / tile_w, (tile % tiles_x) * tile_w + lane % tile_w)
+
+
+@wp.func
 def camera_ray(quat: wp.vec4, u: int, v: int, fx: float, fy: float, cx: float, cy: float) -> wp.vec3:
     """World direction of pixel (u, v) for a camera with world quaternion ``quat`` (wxyz).
 
@@ -220,10 +236,15 @@ def depth_kernel(
     cy: float,
     near: float,
     far: float,
+    tile_w: int,
+    tile_h: int,
     # Out:
     depth: wp.array3d(dtype=float),
 ):
-    env, v, u = wp.tid()
+    env, p = wp.tid()
+    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
+    v = px[0]
+    u = px[1]
     o = cam_pos[env]
     d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
     best = far
@@ -284,20 +305,34 @@ def torch_stream(device: wp.context.Device):
 
 
 
-def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array) -> None:
+TILE = (8, 4)  # pixels per thread tile (w, h): one CUDA warp
+
+
+def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array,
+                 tiled: bool | None = None) -> None:
     """Render z-depth for every env of ``scene`` into ``out`` (N, H, W) float32 metres.
 
     ``cam_pos`` (N,) vec3 and ``cam_quat`` (N,) vec4 (wxyz) are world camera poses;
     ``intrinsics`` = (fx, fy, cx, cy, near, far). Misses read ``far``; hits nearer than ``near``
     read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device, on
     torch's current stream (see :func:`torch_stream`), so it can be captured in a CUDA graph.
+    ``tiled`` (default: when ``TILE`` divides the image) maps threads to pixels tile by tile (see
+    :func:`pixel_of`); the image is the same either way.
     """
     fx, fy, cx, cy, near, far = intrinsics
+    n, height, width = out.shape
+    if tiled is None:
+        tiled = width % TILE[0] == 0 and height % TILE[1] == 0
+    if tiled and (width % TILE[0] or height % TILE[1]):
+        raise ValueError(f"tiled rendering needs width % {TILE[0]} == 0 and height % {TILE[1]} == 0, "
+                         f"got {width}x{height}")
+    tile_w, tile_h = TILE if tiled else (0, 0)
     w = scene.warp
     inputs = [w.bvh.id, w.mesh_id, w.env_root, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
-              w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far)]
+              w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far),
+              tile_w, tile_h]
     with torch_stream(w.device):
-        wp.launch(depth_kernel, dim=tuple(out.shape), inputs=inputs, outputs=[out], device=w.device)
+        wp.launch(depth_kernel, dim=(n, height * width), inputs=inputs, outputs=[out], device=w.device)
 
 
 def launch_group_roots(scene, out: wp.array) -> None:

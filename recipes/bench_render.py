@@ -39,7 +39,7 @@ import warp as wp
 from sacfae.envs import DepthCamera, Scene
 from sacfae.envs.forest import ForestConfig
 from sacfae.envs.geometry import quat_to_matrix
-from sacfae.envs.render import GEOM_PLANE, camera_ray, ray_geom
+from sacfae.envs.render import GEOM_PLANE, TILE, camera_ray, pixel_of, ray_geom
 from sacfae.envs.tessellate import primitive_triangles
 
 
@@ -49,11 +49,14 @@ def mesh_depth_kernel(
     mesh_ids: wp.array(dtype=wp.uint64),
     cam_pos: wp.array(dtype=wp.vec3),
     cam_quat: wp.array(dtype=wp.vec4),
-    fx: float, fy: float, cx: float, cy: float, near: float, far: float,
+    fx: float, fy: float, cx: float, cy: float, near: float, far: float, tile_w: int, tile_h: int,
     # Out:
     depth: wp.array3d(dtype=float),
 ):
-    env, v, u = wp.tid()
+    env, p = wp.tid()
+    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
+    v = px[0]
+    u = px[1]
     o = cam_pos[env]
     d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
     best = far
@@ -73,11 +76,14 @@ def brute_depth_kernel(
     geom_size: wp.array(dtype=wp.vec3),
     cam_pos: wp.array(dtype=wp.vec3),
     cam_quat: wp.array(dtype=wp.vec4),
-    fx: float, fy: float, cx: float, cy: float, near: float, far: float,
+    fx: float, fy: float, cx: float, cy: float, near: float, far: float, tile_w: int, tile_h: int,
     # Out:
     depth: wp.array3d(dtype=float),
 ):
-    env, v, u = wp.tid()
+    env, p = wp.tid()
+    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
+    v = px[0]
+    u = px[1]
     o = cam_pos[env]
     d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
     best = far
@@ -205,6 +211,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
             out = torch.empty(n, args.height, args.width, device=device)
             wpos, wquat, wout = wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), wp.from_torch(out)
             G = scene.geom_type.shape[1]
+            # the baselines map threads to pixels exactly as (a) does (see render.pixel_of)
+            tile = TILE if args.width % TILE[0] == 0 and args.height % TILE[1] == 0 else (0, 0)
             results, agree = {}, {}
             ref = None
             if "warp-bvh" in methods:
@@ -216,8 +224,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 ids = wp.array([m.id for m in meshes], dtype=wp.uint64, device=wp_device)
 
                 def run_mesh():
-                    wp.launch(mesh_depth_kernel, dim=(n, args.height, args.width),
-                              inputs=[ids, wpos, wquat, *cam.intrinsics], outputs=[wout], device=wp_device)
+                    wp.launch(mesh_depth_kernel, dim=(n, args.height * args.width),
+                              inputs=[ids, wpos, wquat, *cam.intrinsics, *tile], outputs=[wout], device=wp_device)
 
                 results["mesh"] = timed(run_mesh, args.repeats, wp_device, clock)
                 agree["mesh"] = agreement(out, ref)
@@ -225,9 +233,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 w = scene.warp
 
                 def run_brute():
-                    wp.launch(brute_depth_kernel, dim=(n, args.height, args.width),
+                    wp.launch(brute_depth_kernel, dim=(n, args.height * args.width),
                               inputs=[G, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size, wpos, wquat,
-                                      *cam.intrinsics], outputs=[wout], device=wp_device)
+                                      *cam.intrinsics, *tile], outputs=[wout], device=wp_device)
 
                 results["brute"] = timed(run_brute, args.repeats, wp_device, clock)
                 agree["brute"] = agreement(out, ref)

@@ -75,6 +75,26 @@ def test_custom_intrinsics_and_out_buffer():
     assert res.data_ptr() == out.data_ptr() and torch.allclose(out, torch.full_like(out, 0.5))
 
 
+def test_tiled_and_row_major_thread_maps_give_the_same_image():
+    import warp as wp
+
+    from sacfae.envs import render
+
+    scene = Scene.forest(2, "complex", seed=4)
+    cam = DepthCamera(scene)
+    pos, quat = torch.tensor([[1.0, 2.0, 1.5], [-3.0, 0.5, 2.0]]), torch.tensor([[0.9, 0.1, 0.0, 0.4]] * 2)
+    images = []
+    for tiled in (False, True):
+        out = torch.empty(2, 120, 160)
+        render.launch_depth(scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
+                            cam.intrinsics, wp.from_torch(out), tiled=tiled)
+        images.append(out)
+    assert torch.equal(images[0], images[1]) and torch.equal(images[1], cam.render(pos, quat))
+    assert (images[0] < cam.far).float().mean() > 0.3
+    odd = DepthCamera(scene, width=37, height=11)  # no tile divides it: row-major
+    assert odd.render(pos, quat).shape == (2, 11, 37)
+
+
 def test_bad_inputs_raise():
     cam = DepthCamera(scene_from('<geom type="plane" size="0 0 1"/>', num_envs=2))
     pos, quat = torch.zeros(2, 3), IDENTITY.repeat(2, 1)

@@ -19,7 +19,7 @@ def test_bench_smoke(tmp_path, capsys):
     bench = load_bench()
     csv_path = tmp_path / "bench.csv"
     rows = bench.main(["--num-envs", "1,2", "--densities", "simple", "--repeats", "1", "--width", "40",
-                       "--height", "30", "--csv", str(csv_path), "--mujoco-sample", "1"])
+                       "--height", "32", "--csv", str(csv_path), "--mujoco-sample", "1"])
     assert {r["method"] for r in rows} == {"warp-bvh", "mesh", "brute", "mujoco"}
     assert all(r["rays_per_s"] > 0 for r in rows)
     assert all(r["agree_with_a"] == pytest.approx(1.0) for r in rows if r["method"] == "brute")
