@@ -307,13 +307,15 @@ class ForestNavEnv(EnvBase):
 
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
         if self.config.validate_actions:
-            if not bool(torch.isfinite(action).all()):
-                bad = action[~torch.isfinite(action).all(-1)][0].tolist()
-                raise ValueError(f"ForestNavEnv got a non-finite action {bad}; actions must be finite "
-                                 "values in [-1, 1]")
-            if not self.config.clip_actions and bool((action.abs() > 1.0).any()):
-                bad = action[(action.abs() > 1.0).any(-1)][0].tolist()
-                raise ValueError(f"ForestNavEnv got an action outside [-1, 1]: {bad}; pass values in "
+            bad = ~torch.isfinite(action)
+            if not self.config.clip_actions:
+                bad |= action.abs() > 1.0
+            if bool(bad.any()):  # the one host sync of a step; the details only on failure
+                row = action[bad.any(-1)][0].tolist()
+                if not all(map(math.isfinite, row)):
+                    raise ValueError(f"ForestNavEnv got a non-finite action {row}; actions must be finite "
+                                     "values in [-1, 1]")
+                raise ValueError(f"ForestNavEnv got an action outside [-1, 1]: {row}; pass values in "
                                  "[-1, 1] or construct the env with clip_actions=True")
         if self.config.clip_actions:
             action = action.clamp(-1.0, 1.0)
