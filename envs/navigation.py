@@ -247,7 +247,7 @@ class ForestNavEnv(EnvBase):
             clear = torch.stack([self.scene.clearance(cand[:, j].contiguous()) for j in range(k)], dim=1)
             ok = clear >= cfg.goal_min_clearance
             # First acceptable candidate; if none is, the clearest one.
-            pick = torch.where(ok.any(1), ok.to(torch.int8).argmax(1), clear.argmax(1))
+            pick = torch.where(ok.any(1), ok.float().argmax(1), clear.argmax(1))
             goal = cand[torch.arange(n, device=dev), pick]
         if cfg.initial_yaw == "zero":
             yaw = torch.zeros(n, device=dev)
