@@ -290,3 +290,12 @@ def test_cuda_env_specs_and_same_forests_as_cpu():
         td["action"] = gpu.action_spec.rand()
         _, td = gpu.step_and_maybe_reset(td)
     assert td["depth"].device.type == "cuda" and torch.isfinite(td["state"]).all()
+
+
+def test_goals_on_circle_clear_of_obstacles():
+    env = ForestNavEnv(num_envs=8, density="complex", seed=2, goal_min_clearance=1.5)
+    env.reset()
+    goal = env.goal
+    torch.testing.assert_close(goal[:, :2].norm(dim=-1), torch.full((8,), 20.0))
+    torch.testing.assert_close(goal[:, 2], torch.full((8,), env.config.altitude))
+    assert (env.scene.clearance(goal.contiguous()) >= 1.5).all()
