@@ -1,7 +1,8 @@
 """ForestNavEnv: the batched forest-navigation task of the paper (§3.1-3.2, §4.1) as a TorchRL
 ``EnvBase`` with ``batch_size=[N]`` on one device (SPEC §3).
 
-Keys (N envs; every entry is produced by ``reset`` and by ``step``)::
+Keys (N envs; ``reset`` produces all but ``action`` and ``reward``, ``step`` reads ``action``
+and writes the rest under ``"next"``; reward_terms and episode are declared observations)::
 
     depth                   (N, 4, 120, 160) float32  the 4 most recent depth frames, oldest
                                                       first, normalised by normalize_depth
@@ -13,6 +14,9 @@ Keys (N envs; every entry is produced by ``reset`` and by ``step``)::
     done / terminated / truncated (N, 1) bool  terminated = success | crash; truncated = timeout
     ("episode", k)          (N, 1) float32   running statistics of the current episode, final
                                               at the step where done is True; k in EPISODE_KEYS
+
+The stack is a fresh tensor whenever it changes (never written in place), so a tensordict the
+env returned stays valid after later steps and resets.
 
 Episode statistics: ``success``, ``crash``, ``timeout`` (1.0 at the ending step, else 0),
 ``start_goal_distance`` (m), ``path_length`` (m flown), ``flight_time`` (s, length * dt),
