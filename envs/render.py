@@ -217,6 +217,43 @@ def camera_ray(quat: wp.vec4, u: int, v: int, fx: float, fy: float, cx: float, c
 # ---------------------------------------------------------------- kernels
 
 
+@wp.func
+def trace_analytic(
+    bvh_id: wp.uint64,
+    root: int,
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    plane_idx: wp.array2d(dtype=wp.int32),
+    env: int,
+    o: wp.vec3,
+    d: wp.vec3,
+    far: float,
+) -> float:
+    """Nearest hit (ray parameter, < far) among an env's planes and BVH primitives, else far.
+
+    Planes go first: the ground bounds most downward rays early, so the BVH walk then prunes
+    every node behind it.
+    """
+    best = far
+    for k in range(plane_idx.shape[1]):
+        g = plane_idx[env, k]
+        if g >= 0:
+            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    query = wp.bvh_query_ray(bvh_id, o, d, root)
+    i = int(0)
+    while wp.bvh_query_next(query, i, best):
+        gt = geom_type[i]
+        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    return best
+
+
 @wp.kernel
 def depth_kernel(
     # In:
@@ -241,32 +278,51 @@ def depth_kernel(
     # Out:
     depth: wp.array3d(dtype=float),
 ):
+    """Scenes with triangles: analytic geoms, then the env's part of the grouped wp.Mesh."""
     env, p = wp.tid()
     px = pixel_of(p, depth.shape[2], tile_w, tile_h)
-    v = px[0]
-    u = px[1]
     o = cam_pos[env]
-    d = camera_ray(cam_quat[env], u, v, fx, fy, cx, cy)
-    best = far
-    for k in range(plane_idx.shape[1]):
-        g = plane_idx[env, k]
-        if g >= 0:
-            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
-            if t >= 0.0 and t < best:
-                best = t
-    query = wp.bvh_query_ray(bvh_id, o, d, env_root[env, 0])
-    i = int(0)
-    while wp.bvh_query_next(query, i, best):
-        gt = geom_type[i]
-        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
-            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
-            if t >= 0.0 and t < best:
-                best = t
+    d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
+    best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
     if env_root[env, 1] >= 0:
         hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
         if hit.result and hit.t < best:
             best = hit.t
-    depth[env, v, u] = wp.max(best, near)
+    depth[env, px[0], px[1]] = wp.max(best, near)
+
+
+@wp.kernel
+def depth_analytic_kernel(
+    # In:
+    bvh_id: wp.uint64,
+    mesh_id: wp.uint64,
+    env_root: wp.array2d(dtype=wp.int32),
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    plane_idx: wp.array2d(dtype=wp.int32),
+    cam_pos: wp.array(dtype=wp.vec3),
+    cam_quat: wp.array(dtype=wp.vec4),
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    near: float,
+    far: float,
+    tile_w: int,
+    tile_h: int,
+    # Out:
+    depth: wp.array3d(dtype=float),
+):
+    """Scenes without triangles (forests): same as depth_kernel minus the mesh query, whose
+    inlined traversal would otherwise cost registers (GPU occupancy) for nothing."""
+    env, p = wp.tid()
+    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
+    o = cam_pos[env]
+    d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
+    best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
+    depth[env, px[0], px[1]] = wp.max(best, near)
 
 
 @wp.kernel
@@ -331,8 +387,9 @@ def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple
     inputs = [w.bvh.id, w.mesh_id, w.env_root, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
               w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far),
               tile_w, tile_h]
+    kernel = depth_kernel if w.mesh is not None else depth_analytic_kernel
     with torch_stream(w.device):
-        wp.launch(depth_kernel, dim=(n, height * width), inputs=inputs, outputs=[out], device=w.device)
+        wp.launch(kernel, dim=(n, height * width), inputs=inputs, outputs=[out], device=w.device)
 
 
 def launch_group_roots(scene, out: wp.array) -> None:
