@@ -1,7 +1,8 @@
 """``sacfae-evaluate``: evaluate a checkpoint or a non-learned controller from the command line.
 
     python recipes/evaluate.py --policy goal --episodes 50 --output eval_goal
-    python recipes/evaluate.py --checkpoint runs/sac_fae/checkpoint --device cuda
+    python recipes/evaluate.py --checkpoint runs/<run> --device cuda
+    python recipes/evaluate.py --compare runs/<run>_eval_seed0 runs/eval_goal_seed0
 
 Writes ``episodes.csv``, ``results.md`` (our Table 2 row with intervals, and the paper's Table 2
 beside it), ``metrics.json``, ``trajectories_<scene>.png`` and ``videos/*.gif`` under
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -22,7 +24,8 @@ import torch
 from .evaluation import (DEFAULT_NUM_ENVS, EvaluationError, _check_count, _check_scenes, env_policy,
                          evaluate)
 from .policies import GoalSeekingPolicy, RandomPolicy
-from .tables import SCENES
+from .report import read_metrics
+from .tables import SCENES, format_table2
 
 __all__ = ["build_parser", "main", "CONTROLLERS"]
 
@@ -48,12 +51,15 @@ def build_parser() -> argparse.ArgumentParser:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--checkpoint", type=Path, help="checkpoint folder (sacfae.checkpoint)")
     source.add_argument("--policy", choices=sorted(CONTROLLERS), help="a non-learned controller")
+    source.add_argument("--compare", type=Path, nargs="+", metavar="DIR",
+                        help="fly nothing: print the paper's Table 2 with the rows of these earlier "
+                             "evaluation folders (and write comparison.md under --output if given)")
     parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated: simple,medium,complex")
     parser.add_argument("--episodes", type=int, default=50, help="episodes per scene (paper: 50)")
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (same seed, same forests)")
     parser.add_argument("--output", type=Path, default=None,
                         help="output folder (default: <checkpoint>_eval_seed<S> beside it, "
-                             "or eval_<policy>_seed<S>); never inside the checkpoint")
+                             "or runs/eval_<policy>_seed<S>); never inside the checkpoint")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--num-envs", type=int, default=None,
                         help=f"parallel envs per wave (default min({DEFAULT_NUM_ENVS}, episodes)); "
@@ -83,6 +89,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``sacfae-evaluate`` / ``python recipes/evaluate.py``; returns 0, exits 2 on bad input."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.compare:
+        return _compare(parser, args.compare, args.output)
     try:
         scenes = _check_scenes(args.scenes)
         _check_count(args.episodes, "--episodes")
@@ -110,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             name, factory = CONTROLLERS[args.policy]
             policy = env_policy(factory)
-            output = args.output or Path(f"eval_{args.policy}_seed{args.seed}")
+            output = args.output or Path("runs") / f"eval_{args.policy}_seed{args.seed}"
         result = evaluate(policy, scenes=scenes, episodes=args.episodes, seed=args.seed,
                           device=args.device, num_envs=args.num_envs, env_config=env_config,
                           record_forests=args.plots, record_videos=args.videos, name=name,
@@ -144,3 +152,26 @@ def _load_checkpoint(path: Path, device) -> tuple[Any, str, dict[str, Any]]:
     folder = path.resolve() if path.is_dir() else path.resolve().parent
     method = _METHOD_NAMES.get(cfg.model.encoder, f"SAC_{cfg.model.encoder}")
     return policy, f"{method} [{folder.name}]", {"max_steps": cfg.env.max_steps, **cfg.env.options}
+
+
+def _compare(parser, folders: Sequence[Path], output: Path | None) -> int:
+    """Table 2 with the rows of earlier evaluations (same seed and settings make them comparable)."""
+    rows, settings = {}, {}
+    for folder in folders:
+        try:
+            name, metrics, config = read_metrics(folder)
+        except (FileNotFoundError, ValueError) as exc:
+            parser.error(str(exc))
+        name = name if name not in rows else f"{name} [{folder.name}]"
+        rows[name] = metrics
+        # What fixes the episode set (module docstring of sacfae.evaluation).
+        settings[name] = {k: config.get(k) for k in ("seed", "episodes", "num_envs", "device", "env_config")}
+    text = format_table2(rows)
+    print(text)
+    if len({json.dumps(v, sort_keys=True) for v in settings.values()}) > 1:
+        detail = "; ".join(f"{name}: {json.dumps(v, sort_keys=True)}" for name, v in settings.items())
+        print(f"warning: these evaluations flew different episode sets: {detail}", file=sys.stderr)
+    if output is not None:
+        output.mkdir(parents=True, exist_ok=True)
+        (output / "comparison.md").write_text(text)
+    return 0

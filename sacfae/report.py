@@ -24,7 +24,7 @@ from .tables import format_table, format_table2
 if TYPE_CHECKING:
     from .evaluation import Episode, EvaluationResult
 
-__all__ = ["write_outputs", "write_csv", "plot_trajectories", "write_gif", "footprints"]
+__all__ = ["write_outputs", "write_csv", "read_metrics", "plot_trajectories", "write_gif", "footprints"]
 
 # mujoco.mjtGeom codes (kept literal so that plotting does not import mujoco).
 _PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = 0, 1, 2, 3, 4, 5, 6, 7
@@ -181,6 +181,26 @@ def _metrics_json(result: "EvaluationResult") -> dict:
             for name, e in metrics.as_dict().items()
         }
     return out
+
+
+def read_metrics(path: str | Path) -> tuple[str, dict[str, "SceneMetrics"], dict]:
+    """``(policy name, scene -> SceneMetrics, config)`` from an evaluation folder or its
+    ``metrics.json``."""
+    from .metrics import Estimate, SceneMetrics
+
+    path = Path(path)
+    file = path / "metrics.json" if path.is_dir() else path
+    if not file.is_file():
+        raise FileNotFoundError(f"no evaluation metrics at {file}; pass a folder written by sacfae-evaluate")
+    data = json.loads(file.read_text())
+    try:
+        scenes = {}
+        for scene, row in data["scenes"].items():
+            est = {k: Estimate(**row[k]) for k in ("SR", "CR", "TR", "SPL", "Avg", "Max")}
+            scenes[scene] = SceneMetrics(est["SR"], est["CR"], est["TR"], est["SPL"], est["Avg"], est["Max"])
+        return str(data["config"]["policy"]), scenes, data["config"]
+    except (KeyError, TypeError) as err:
+        raise ValueError(f"{file} is not an evaluation metrics file (missing {err})") from err
 
 
 def write_outputs(result: "EvaluationResult", output: Path, videos: int = 0, plots: int = 6) -> dict[str, list[Path]]:

@@ -41,6 +41,19 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     assert metrics["config"]["env_config"]["forest"] == {"half_extent": 10.0}
     assert list(metrics["scenes"]) == ["simple", "complex"]
 
+    # --compare rebuilds Table 2 from saved folders without flying.
+    assert main(["--compare", str(out), str(out), "--output", str(tmp_path / "cmp")]) == 0
+    captured = capsys.readouterr()
+    table = (tmp_path / "cmp" / "comparison.md").read_text()
+    assert table == captured.out.rstrip("\n") + "\n"
+    ours = [line for line in table.splitlines() if "(ours)" in line]
+    assert [line.split("|")[1].strip() for line in ours] == ["GoalSeeking (ours)", "GoalSeeking [eval] (ours)"]
+    sr = metrics["scenes"]["simple"]["SR"]["value"]
+    assert ours[0].split("|")[2].strip() == f"{sr:.2f}"
+    assert "different episode sets" not in captured.err
+    err = _error(capsys, ["--compare", str(tmp_path / "nowhere")])
+    assert "no evaluation metrics at" in err
+
 
 @pytest.mark.parametrize("argv, message", [
     (["--policy", "goal", "--scenes", "simple,jungle"], "unknown scene 'jungle'; accepted scenes: simple, medium, complex"),
@@ -50,7 +63,7 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     (["--policy", "goal", "--videos", "-1"], "--videos must be >= 0"),
     (["--policy", "goal", "--env", "max_steps"], "--env expects KEY=VALUE"),
     (["--policy", "planner"], "invalid choice: 'planner'"),
-    (["--scenes", "simple"], "one of the arguments --checkpoint --policy is required"),
+    (["--scenes", "simple"], "one of the arguments --checkpoint --policy --compare is required"),
 ])
 def test_bad_arguments_exit_with_a_message(capsys, tmp_path, argv, message):
     err = _error(capsys, argv + ["--output", str(tmp_path / "out")])
