@@ -15,12 +15,18 @@ Prints one line per variant and a JSON summary.
 
 from __future__ import annotations
 
+import os
+
+# Before torch loads OpenMP: spinning idle OpenMP threads slow CPU updates ~15x on a shared,
+# oversubscribed machine (measured); passive waiting costs nothing when the cores are free.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import argparse
 import contextlib
 import json
 import time
 
-import torch
+import torch  # noqa: E402
 from tensordict import TensorDict
 
 from sacfae.config import ENCODERS, make_config

@@ -12,7 +12,13 @@ Reads top to bottom: config -> env -> modules -> loss -> replay -> loop. Every p
 
 from __future__ import annotations
 
-import torch
+import os
+
+# Before torch loads OpenMP: spinning idle OpenMP threads slow CPU updates ~15x on a shared,
+# oversubscribed machine (measured); passive waiting costs nothing when the cores are free.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import torch  # noqa: E402
 
 from sacfae.cli import parse_train_args
 from sacfae.config import resolve_device

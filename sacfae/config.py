@@ -11,9 +11,10 @@ Presets:
     ``quick``  learns something visible on a 2-core CPU in about 10 minutes: an empty field
                (density ``empty``: no obstacles, so only the goal-seeking half of the task).
                The paper's networks cost ~1.5 s per batch-16 update on such a CPU (measured), so
-               this preset shrinks what it must: a 64x48 depth image (same 120° FOV), MLPs of
-               2 x 256, 64 latent features, batch 64, 4 envs, a goal 10 m away, fewer updates
-               per episode and a smaller replay. The algorithm is the paper's.
+               this preset shrinks what it must: a 32x24 depth image (same 120° FOV; the empty
+               field shows only ground), MLPs of 2 x 256, 64 latent features, batch 64, 4 envs,
+               a goal 10 m away, 200-step episodes, 40 updates per finished episode, 120
+               episodes and a smaller replay. The algorithm is the paper's.
     ``smoke``  seconds: for tests of the plumbing, not for learning (tiny budget, 32x24 depth,
                tiny networks, small replay).
 """
@@ -164,21 +165,23 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "quick": {
         "env.density": "empty",
-        "env.options": {"width": 64, "height": 48, "goal_radius": 10.0},
+        "env.max_steps": 200,
+        "env.options": {"width": 32, "height": 24, "goal_radius": 10.0},
         "model.feature_dim": 64,
         "model.hidden": 256,
         "model.mlp_depth": 2,
         "env.num_envs": 4,
         "optim.batch_size": 64,
-        "optim.updates_per_episode": 25,
-        "optim.max_updates_per_round": 200,
+        "optim.updates_per_episode": 40,
+        "optim.max_updates_per_round": 400,
         "optim.init_random_steps": 400,
         "replay.capacity": 8_192,
         "collect.episodes_per_round": 2,
-        "train.episodes": 200,
-        "train.eval_every": 50,
+        "collect.max_steps_per_round": 200,
+        "train.episodes": 120,
+        "train.eval_every": 40,
         "train.eval_episodes": 8,
-        "train.checkpoint_every": 25,
+        "train.checkpoint_every": 20,
     },
     "smoke": {
         "env.density": "empty",

@@ -105,6 +105,9 @@ class SACFAELoss(nn.Module):
             delay_qvalue=True,
         )
         self.sac.make_value_estimator(gamma=gamma)
+        # SACLoss registers its target-entropy buffer lazily, on first use; create it now so
+        # that state dicts have the same keys before and after the first update (resume).
+        _ = self.sac.target_entropy
         self._sac_keys = [
             k for k in self.sac.in_keys
             if (k[-1] if isinstance(k, tuple) else k) not in (latent_key, latent_detached_key)

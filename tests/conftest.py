@@ -1,7 +1,14 @@
 """Shared pytest configuration: ``gpu`` tests skip cleanly without CUDA."""
 
-import pytest
-import torch
+import os
+
+# Set before torch loads OpenMP: on a shared, oversubscribed CPU, OpenMP's spinning idle
+# threads made small updates ~15x slower (measured: 6 s vs 0.4 s per batch-64 update with
+# 2 threads at load 7); passive waiting costs nothing measurable when the cores are free.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import pytest  # noqa: E402
+import torch  # noqa: E402
 
 
 def pytest_collection_modifyitems(config, items):
