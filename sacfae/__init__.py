@@ -15,7 +15,11 @@ Design (one concern per file)::
                    periodic evaluation, atomic checkpoints and resume
     checkpoint.py  atomic save / load, ``load_policy(path)``
     metrics.py     SR, CR, timeout rate, SPL (paper eq. 4), speeds, confidence intervals
-    evaluation.py  seeded evaluation of any policy over scenes; Table 2 layout
+    policies.py    the policy interface; non-learned controllers (random, goal-seeking)
+    evaluation.py  seeded evaluation of any policy over scenes (same episodes for every method)
+    tables.py      Table 2 layout, the paper's Table 2 numbers beside ours
+    report.py      evaluation files: per-episode CSV, markdown, JSON, trajectory PNGs, depth GIFs
+    evaluation_cli.py  the ``sacfae-evaluate`` options (``sacfae.evaluation.main``)
     logging.py     CSV (always) and TensorBoard (optional) loggers with namespaced keys
     cli.py         ``sacfae-train`` / ``sacfae-evaluate`` console scripts
 

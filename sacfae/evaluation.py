@@ -365,3 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .evaluation_cli import main as cli_main
 
     return cli_main(argv)
+
+
+if __name__ == "__main__":  # python -m sacfae.evaluation ...
+    raise SystemExit(main())
