@@ -1,4 +1,4 @@
-"""Warp kernels of the depth camera and the clearance query, with one launcher per output.
+"""Warp kernels of the depth camera (z-depth ray casting), with one launcher per output.
 
 Everything here follows MuJoCo Warp's discipline (STYLE.md #6): module-level ``@wp.kernel``s
 whose parameters are grouped under ``# In:`` / ``# Out:`` (inputs are never written), the ray
@@ -14,7 +14,7 @@ un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (
 
 Acceleration: the analytic primitives of all envs live in ONE grouped ``wp.Bvh`` (group = env
 index); a ray starts at its env's group root and shrinks ``max_dist`` to the best hit so far, so
-cost grows sub-linearly with the obstacle count (CPU: 44 -> 390 geoms per env costs 2.5x, not 9x;
+cost grows sub-linearly with the obstacle count (CPU: 44 -> 390 geoms per env costs 2.3x, not 9x;
 see ``recipes/bench_render.py``). Planes are infinite, so they sit outside the BVH
 in a short per-env list. Meshes and height fields are world-frame triangles in a grouped
 ``wp.Mesh`` (ray queries) plus a grouped triangle ``wp.Bvh`` (clearance queries, because
