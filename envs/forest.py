@@ -96,9 +96,12 @@ class ForestConfig:
     """Vertical semi-axis (m) of the canopy; its bottom is at trunk height minus this."""
     bush_radius: tuple[float, float] = (0.4, 1.2)
     """Horizontal semi-axes (m) of a bush ellipsoid, drawn independently, at a random yaw."""
-    bush_half_height: tuple[float, float] = (0.3, 0.9)
-    """Vertical semi-axis (m) of a bush."""
-    bush_emergence: tuple[float, float] = (0.3, 0.9)
+    bush_half_height: tuple[float, float] = (0.6, 1.6)
+    """Vertical semi-axis (m) of a bush. With ``bush_emergence`` the tops reach 1-3.2 m, so about
+    half the bushes stand in the default 2 m flight band: undergrowth the camera must see, not only
+    trunks (with bushes below the flight altitude a goal-seeker that ignores the camera succeeded
+    as often as the paper's SAC_FAE)."""
+    bush_emergence: tuple[float, float] = (0.6, 1.0)
     """Bush centre height as a fraction of its vertical semi-axis (the rest is below ground)."""
     rock_size: tuple[float, float] = (0.2, 0.8)
     """Semi-axes / half-sizes (m) of a rock, each drawn independently."""

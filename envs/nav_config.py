@@ -21,7 +21,7 @@ class NavConfig:
 
     # ------------------------------------------------------------------ task
     altitude: float = 2.0
-    """Flight altitude (m) of home and goal: above bushes, logs and rocks, below the canopies."""
+    """Flight altitude (m) of home and goal: above logs and rocks, among the taller bushes, below the canopies."""
     goal_radius: float = 20.0
     """Goals lie on a circle of this radius (m) around home at a random bearing (paper §4.1)."""
     goal_min_clearance: float = 1.0

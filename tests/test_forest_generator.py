@@ -35,7 +35,11 @@ def _footprint(forest):
     r = torch.zeros(t.shape)
     r = torch.where(t == CYLINDER, s[..., 0], r)
     r = torch.where(t == SPHERE, s[..., 0], r)
-    r = torch.where(t == ELLIPSOID, s.amax(-1), r)
+    # Ellipsoid: an upright one (bush, canopy) reaches its largest horizontal semi-axis; a tilted
+    # one (rock) is bounded by its largest semi-axis.
+    upright = rot[..., 2, 2].abs() > 1 - 1e-6
+    r = torch.where((t == ELLIPSOID) & upright, s[..., :2].amax(-1), r)
+    r = torch.where((t == ELLIPSOID) & ~upright, s.amax(-1), r)
     r = torch.where(t == BOX, s.norm(dim=-1), r)
     # Capsule: segment half-length along the geom's z axis, projected on the ground, plus radius.
     axis_xy = rot[..., :2, 2].norm(dim=-1)
