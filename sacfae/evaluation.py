@@ -24,6 +24,7 @@ mean), in ``eval()`` mode, without gradients.
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -315,12 +316,15 @@ def evaluate(
             raise EvaluationError(f"{label} must be an integer >= 0, got {value!r}")
     factory = policy if getattr(policy, "_sacfae_env_factory", False) else None
     results: dict[str, list[Episode]] = {}
+    resolved: dict[str, Any] = {}
     bar = tqdm(total=episodes * len(scenes), desc="evaluate", unit="episode", disable=not progress)
     acting = None
     try:
         for scene in scenes:
             env = make_env(scene, num_envs, device, wave_seed(seed, scene, 0), env_config)
             dt = float(getattr(getattr(env, "config", None), "dt", 0.05))
+            if dataclasses.is_dataclass(getattr(env, "config", None)):
+                resolved = dataclasses.asdict(env.config)  # every env setting, defaults included
             acting = as_policy(factory(env) if factory else policy)
             bar.set_postfix(scene=scene)
             was_training = getattr(acting, "training", None)
@@ -349,7 +353,7 @@ def evaluate(
     label = name or type(acting).__name__
     config = {"policy": label, "scenes": list(scenes), "episodes": episodes, "seed": seed,
               "num_envs": num_envs, "device": str(device), "dt": dt,
-              "env_config": {**DEFAULT_ENV_CONFIG, **(env_config or {})}}
+              "env_config": {**DEFAULT_ENV_CONFIG, **(env_config or {})}, "nav_config": resolved}
     return EvaluationResult(policy=label, seed=seed, num_envs=num_envs, episodes=results,
                             metrics=metrics, config=config)
 

@@ -165,12 +165,16 @@ def _compare(parser, folders: Sequence[Path], output: Path | None) -> int:
         name = name if name not in rows else f"{name} [{folder.name}]"
         rows[name] = metrics
         # What fixes the episode set (module docstring of sacfae.evaluation).
-        settings[name] = {k: config.get(k) for k in ("seed", "episodes", "num_envs", "device", "env_config")}
+        settings[name] = {**{k: config.get(k) for k in ("seed", "episodes", "num_envs", "device")},
+                          **(config.get("nav_config") or {})}
     text = format_table2(rows)
     print(text)
-    if len({json.dumps(v, sort_keys=True) for v in settings.values()}) > 1:
-        detail = "; ".join(f"{name}: {json.dumps(v, sort_keys=True)}" for name, v in settings.items())
-        print(f"warning: these evaluations flew different episode sets: {detail}", file=sys.stderr)
+    keys = sorted({k for v in settings.values() for k in v})
+    differ = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True) for v in settings.values()}) > 1]
+    if differ:
+        detail = "; ".join(f"{k}: " + ", ".join(f"{n}={json.dumps(v.get(k))}" for n, v in settings.items())
+                           for k in differ)
+        print(f"warning: these evaluations flew different episode sets or settings ({detail})", file=sys.stderr)
     if output is not None:
         output.mkdir(parents=True, exist_ok=True)
         (output / "comparison.md").write_text(text)

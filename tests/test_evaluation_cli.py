@@ -51,6 +51,16 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     sr = metrics["scenes"]["simple"]["SR"]["value"]
     assert ours[0].split("|")[2].strip() == f"{sr:.2f}"
     assert "different episode sets" not in captured.err
+    other = tmp_path / "other"
+    other.mkdir()
+    changed = {**metrics, "config": {**metrics["config"], "seed": 1,
+                                     "nav_config": {**metrics["config"]["nav_config"], "width": 64}}}
+    (other / "metrics.json").write_text(json.dumps(changed))
+    assert main(["--compare", str(out), str(other)]) == 0
+    err = capsys.readouterr().err
+    assert "different episode sets or settings" in err
+    assert "seed: GoalSeeking=0, GoalSeeking [other]=1" in err and "width: GoalSeeking=32" in err
+    assert "height" not in err
     err = _error(capsys, ["--compare", str(tmp_path / "nowhere")])
     assert "no evaluation metrics at" in err
 
