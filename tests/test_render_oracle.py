@@ -62,7 +62,7 @@ def random_poses(model: mujoco.MjModel, n: int, seed: int) -> tuple[torch.Tensor
     return torch.tensor(pos, dtype=torch.float32), torch.tensor(quat, dtype=torch.float32)
 
 
-def mujoco_depth(model, pos, quat, camera: DepthCamera) -> np.ndarray:
+def mujoco_depth(model, pos, quat, camera: DepthCamera, geomgroup=None) -> np.ndarray:
     """z-depth images from mj_multiRay with the un-normalised camera rays (distance = z-depth)."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -75,7 +75,7 @@ def mujoco_depth(model, pos, quat, camera: DepthCamera) -> np.ndarray:
     geomid = np.zeros(H * W, np.int32)
     for i in range(pos.shape[0]):
         vec = (body @ rot[i].T).ravel()
-        mujoco.mj_multiRay(model, data, pos[i].double().numpy(), vec, None, 1, -1, geomid, dist, None, H * W, 1e6)
+        mujoco.mj_multiRay(model, data, pos[i].double().numpy(), vec, geomgroup, 1, -1, geomid, dist, None, H * W, 1e6)
         out[i] = np.where((dist < 0) | (dist >= FAR), FAR, np.maximum(dist, NEAR)).reshape(H, W)
     return out
 
@@ -138,6 +138,21 @@ def test_matches_mujoco_rangefinder():
                                          torch.tensor(q[None], dtype=torch.float32))[0].numpy()
         same_hit, close = agreement(ours, ref)
         assert same_hit >= 0.999 and close >= 0.999, (trial, same_hit, close)
+
+
+def test_geomgroup_mask_matches_mj_multiray():
+    """Geoms in groups 0..5 (planes, the mesh and the height field included), half masked out."""
+    model = load(5)
+    model.geom_group[:] = np.arange(model.ngeom) % 6
+    mask = np.array([1, 0, 1, 0, 1, 1], np.uint8)
+    scene = Scene.from_mujoco(model, num_envs=4, geomgroup=mask)
+    camera = DepthCamera(scene)
+    pos, quat = random_poses(model, 4, seed=6)
+    ref = mujoco_depth(model, pos, quat, camera, geomgroup=mask)
+    full = mujoco_depth(model, pos, quat, camera)
+    same_hit, close = agreement(camera.render(pos, quat).numpy(), ref)
+    assert same_hit >= 0.999 and close >= 0.999, (same_hit, close)
+    assert (np.abs(ref - full) > 1e-3).mean() > 0.05  # the mask matters in this scene
 
 
 @pytest.mark.slow
