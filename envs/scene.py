@@ -40,6 +40,9 @@ _SIZE_USED = {render.GEOM_SPHERE: 1, render.GEOM_CAPSULE: 2, render.GEOM_CYLINDE
               render.GEOM_ELLIPSOID: 3, render.GEOM_BOX: 3}
 
 
+_BVH_CONSTRUCTORS = (None, "sah", "median", "lbvh")
+
+
 def _torch_device(device) -> torch.device:
     try:
         dev = torch.device(device)
@@ -107,11 +110,19 @@ class Scene:
     ``geom_rot (N, G, 3, 3)``, ``geom_size (N, G, 3)``, ``geom_rgba (N, G, 4)`` (float32),
     ``triangles (T, 3, 3)`` world-frame vertices with ``triangle_env (T,)``, ``version``
     (incremented whenever Warp buffers are reallocated, so captured CUDA graphs know to refresh).
+
+    ``bvh_constructor`` (keyword, every constructor): Warp's BVH builder, None = Warp's default
+    (CPU "sah", CUDA "lbvh"). "sah"/"median" on CUDA build on the host and copy the tree over
+    (slower builds, possibly faster queries); ``set_geoms`` then builds a new tree instead of
+    rebuilding in place (Warp rebuilds CUDA trees in place with "lbvh" only).
     """
 
     def __init__(self, geom_type, geom_pos, geom_rot, geom_size, geom_rgba=None, triangles=None,
-                 device="cpu"):
+                 device="cpu", *, bvh_constructor: str | None = None):
         self.device = _torch_device(device)
+        if bvh_constructor not in _BVH_CONSTRUCTORS:
+            raise ValueError(f"bvh_constructor must be one of {_BVH_CONSTRUCTORS}, got {bvh_constructor!r}")
+        self.bvh_constructor = bvh_constructor
         self.version = 0
         types, pos, rot, size, rgba = self._check_geoms(geom_type, geom_pos, geom_rot, geom_size, geom_rgba)
         self.num_envs = types.shape[0]
@@ -125,16 +136,16 @@ class Scene:
 
     @classmethod
     def from_geoms(cls, geom_type, geom_pos, geom_rot, geom_size, geom_rgba=None, triangles=None,
-                   device="cpu") -> Scene:
+                   device="cpu", **kwargs) -> Scene:
         """Scene from padded geom tensors ``(N, G, ...)`` (the scene contract).
 
         ``geom_type`` holds plane/sphere/capsule/ellipsoid/cylinder/box codes or ``GEOM_NONE``;
         ``triangles`` is ``None`` or a sequence of N world-frame ``(T_i, 3, 3)`` vertex tensors.
         """
-        return cls(geom_type, geom_pos, geom_rot, geom_size, geom_rgba, triangles, device)
+        return cls(geom_type, geom_pos, geom_rot, geom_size, geom_rgba, triangles, device, **kwargs)
 
     @classmethod
-    def from_mujoco(cls, model, num_envs: int = 1, device="cpu", geomgroup=None) -> Scene:
+    def from_mujoco(cls, model, num_envs: int = 1, device="cpu", geomgroup=None, **kwargs) -> Scene:
         """Scene from MuJoCo: an ``MjModel``, MJCF text, an MJCF path, or a list of those (one per env).
 
         Poses are MuJoCo's after ``mj_forward`` (``geom_xpos``, ``geom_xmat``). Geoms are dropped
@@ -170,11 +181,11 @@ class Scene:
             size[i, :k], rgba[i, :k] = p["geom_size"], p["geom_rgba"]
         tris = [torch.from_numpy(p["triangles"]) for p in parts]
         return cls(torch.from_numpy(types), torch.from_numpy(pos), torch.from_numpy(rot),
-                   torch.from_numpy(size), torch.from_numpy(rgba), tris, device)
+                   torch.from_numpy(size), torch.from_numpy(rgba), tris, device, **kwargs)
 
     @classmethod
     def forest(cls, num_envs: int, density: str = "medium", seed: int = 0, device="cpu", config=None,
-               home_xy=None, goal_xy=None) -> Scene:
+               home_xy=None, goal_xy=None, **kwargs) -> Scene:
         """Seeded forests from ``envs/forest.py`` (SPEC §4); ``config`` (a ForestConfig) overrides
         ``density``. Drawn with a CPU generator, so the same seed gives the same forest on every
         device."""
@@ -186,7 +197,8 @@ class Scene:
             config = ForestConfig(density=density)
         gen = torch.Generator(device="cpu").manual_seed(int(seed))
         g = generate_forest(num_envs, config, gen, device=device, home_xy=home_xy, goal_xy=goal_xy)
-        return cls(g["geom_type"], g["geom_pos"], g["geom_rot"], g["geom_size"], g["geom_rgba"], None, device)
+        return cls(g["geom_type"], g["geom_pos"], g["geom_rot"], g["geom_size"], g["geom_rgba"], None, device,
+                   **kwargs)
 
     # ------------------------------------------------------------------ validation
 
@@ -284,11 +296,14 @@ class Scene:
         with render.torch_stream(dev):  # the bounds were written by torch on its stream
             self._build_structures(dev)
 
+    def _new_bvh(self) -> wp.Bvh:
+        return wp.Bvh(wp.from_torch(self._lowers, dtype=wp.vec3), wp.from_torch(self._uppers, dtype=wp.vec3),
+                      groups=wp.from_torch(self._groups, dtype=wp.int32), constructor=self.bvh_constructor)
+
     def _build_structures(self, dev) -> None:
         N = self.num_envs
         vec3 = wp.vec3
-        bvh = wp.Bvh(wp.from_torch(self._lowers, dtype=vec3), wp.from_torch(self._uppers, dtype=vec3),
-                     groups=wp.from_torch(self._groups, dtype=wp.int32))
+        bvh = self._new_bvh()
         T = self.triangles.shape[0]
         self._env_has_tri = torch.zeros(N, dtype=torch.int32, device=self.device)
         mesh = tri_bvh = None
@@ -351,8 +366,12 @@ class Scene:
         self._lowers.copy_(lower.view(-1, 3))
         self._uppers.copy_(upper.view(-1, 3))
         with render.torch_stream(self._wp_device):
-            self.warp.bvh.rebuild()
-        render.launch_group_roots(self, self.warp.env_root)  # in place: captured graphs stay valid
+            if self.device.type == "cuda" and self.bvh_constructor in ("sah", "median"):
+                self.warp.bvh = self._new_bvh()  # a new id: captured graphs must be refreshed
+                self.version += 1
+            else:
+                self.warp.bvh.rebuild(self.bvh_constructor)  # in place: captured graphs stay valid
+        render.launch_group_roots(self, self.warp.env_root)
         plane_idx = self._plane_index()
         if plane_idx.shape == self._plane_idx.shape:
             self._plane_idx.copy_(plane_idx)

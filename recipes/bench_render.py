@@ -177,6 +177,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--densities", default="simple,medium,complex")
     parser.add_argument("--methods", default="warp-bvh,mesh,brute,mujoco")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--bvh-constructor", default=None, choices=("sah", "median", "lbvh"),
+                        help="Warp BVH builder for (a); default Warp's (CPU sah, CUDA lbvh)")
     parser.add_argument("--mesh-segments", type=int, default=16, help="facets per circle in the mesh baseline")
     parser.add_argument("--mujoco-sample", type=int, default=16, help="envs timed with mj_multiRay (first k)")
     parser.add_argument("--width", type=int, default=160)
@@ -198,13 +200,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     methods = args.methods.split(",")
     rows = []
     print(f"device={device} ({wp_device.name}), {args.width}x{args.height}, median of {args.repeats}, "
-          f"{args.timer} clock; mujoco = mj_multiRay, 1 CPU thread, first {args.mujoco_sample} env(s) timed")
+          f"{args.timer} clock; bvh {args.bvh_constructor or 'default'}; "
+          f"mujoco = mj_multiRay, 1 CPU thread, first {args.mujoco_sample} env(s) timed")
     header = f"{'density':>8} {'G':>4} {'envs':>6} {'method':>9} {'ms/call':>9} {'Mrays/s':>9} {'frames/s':>10} {'x(a)':>7} {'agree':>7}"
     print(header)
     print("-" * len(header))
     for density in args.densities.split(","):
         for n in env_counts:
-            scene = Scene.forest(n, density=density, seed=0, device=device)
+            scene = Scene.forest(n, density=density, seed=0, device=device, bvh_constructor=args.bvh_constructor)
             half = ForestConfig(density=density).half_extent
             cam = DepthCamera(scene, width=args.width, height=args.height, validate=False)
             pos, quat = camera_poses(scene, half)

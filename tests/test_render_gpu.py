@@ -58,3 +58,18 @@ def test_clearance_and_noise_on_cuda():
     assert torch.equal(a, b)
     with pytest.raises(ValueError, match="scene on"):
         cam.render(pos, quat)
+
+
+def test_host_built_bvh_on_cuda_recaptures_after_set_geoms():
+    gpu = Scene.forest(8, "medium", seed=0, device="cuda", bvh_constructor="sah")
+    cam = DepthCamera(gpu)
+    pos, quat = poses(8)
+    ref = DepthCamera(Scene.forest(8, "medium", seed=0)).render(pos, quat)
+    assert close_fraction(cam.render(pos.cuda(), quat.cuda()), ref) >= 0.999
+    other = Scene.forest(8, "medium", seed=5, device="cuda")
+    ids = torch.tensor([1, 6], device="cuda")
+    version = gpu.version
+    gpu.set_geoms(ids, other.geom_type[ids], other.geom_pos[ids], other.geom_rot[ids], other.geom_size[ids])
+    assert gpu.version == version + 1  # new tree id: the camera re-captures its graph
+    out = cam.render(pos.cuda(), quat.cuda())
+    assert close_fraction(out[ids], DepthCamera(other).render(pos.cuda(), quat.cuda())[ids]) >= 0.999

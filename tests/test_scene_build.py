@@ -124,6 +124,19 @@ def test_set_geoms_replaces_a_subset_and_rebuilds_the_bvh():
         scene.set_geoms(torch.tensor([7]), t2[:1], p2[:1], r2[:1], s2[:1])
 
 
+@pytest.mark.parametrize("constructor", ["median", "sah"])
+def test_bvh_constructors_render_the_same(constructor):
+    t, p, r, s = random_cylinders(3, 30, seed=3)
+    ref = render(Scene.from_geoms(t, p, r, s))
+    scene = Scene.from_geoms(t, p, r, s, bvh_constructor=constructor)
+    assert torch.equal(render(scene), ref)
+    t2, p2, r2, s2 = random_cylinders(1, 30, seed=4)
+    scene.set_geoms(torch.tensor([2]), t2, p2, r2, s2)
+    assert torch.equal(render(scene)[2], render(Scene.from_geoms(t2, p2, r2, s2))[0])
+    with pytest.raises(ValueError, match="bvh_constructor"):
+        Scene.from_geoms(t, p, r, s, bvh_constructor="octree")
+
+
 def test_to_mjcf_round_trip_renders_the_same():
     model = mujoco.MjModel.from_xml_string("""<mujoco><asset>
       <mesh name="tet" vertex="0 0 0 1 0 0 0 1 0 0 0 1"/></asset><worldbody>
