@@ -136,16 +136,18 @@ class Scene:
 
     @classmethod
     def from_geoms(cls, geom_type, geom_pos, geom_rot, geom_size, geom_rgba=None, triangles=None,
-                   device="cpu", **kwargs) -> Scene:
+                   device="cpu", *, bvh_constructor: str | None = None) -> Scene:
         """Scene from padded geom tensors ``(N, G, ...)`` (the scene contract).
 
         ``geom_type`` holds plane/sphere/capsule/ellipsoid/cylinder/box codes or ``GEOM_NONE``;
         ``triangles`` is ``None`` or a sequence of N world-frame ``(T_i, 3, 3)`` vertex tensors.
         """
-        return cls(geom_type, geom_pos, geom_rot, geom_size, geom_rgba, triangles, device, **kwargs)
+        return cls(geom_type, geom_pos, geom_rot, geom_size, geom_rgba, triangles, device,
+                   bvh_constructor=bvh_constructor)
 
     @classmethod
-    def from_mujoco(cls, model, num_envs: int = 1, device="cpu", geomgroup=None, **kwargs) -> Scene:
+    def from_mujoco(cls, model, num_envs: int = 1, device="cpu", geomgroup=None, *,
+                    bvh_constructor: str | None = None) -> Scene:
         """Scene from MuJoCo: an ``MjModel``, MJCF text, an MJCF path, or a list of those (one per env).
 
         Poses are MuJoCo's after ``mj_forward`` (``geom_xpos``, ``geom_xmat``). Geoms are dropped
@@ -181,11 +183,11 @@ class Scene:
             size[i, :k], rgba[i, :k] = p["geom_size"], p["geom_rgba"]
         tris = [torch.from_numpy(p["triangles"]) for p in parts]
         return cls(torch.from_numpy(types), torch.from_numpy(pos), torch.from_numpy(rot),
-                   torch.from_numpy(size), torch.from_numpy(rgba), tris, device, **kwargs)
+                   torch.from_numpy(size), torch.from_numpy(rgba), tris, device, bvh_constructor=bvh_constructor)
 
     @classmethod
     def forest(cls, num_envs: int, density: str = "medium", seed: int = 0, device="cpu", config=None,
-               home_xy=None, goal_xy=None, **kwargs) -> Scene:
+               home_xy=None, goal_xy=None, *, bvh_constructor: str | None = None) -> Scene:
         """Seeded forests from ``envs/forest.py`` (SPEC §4); ``config`` (a ForestConfig) overrides
         ``density``. Drawn with a CPU generator, so the same seed gives the same forest on every
         device."""
@@ -198,7 +200,7 @@ class Scene:
         gen = torch.Generator(device="cpu").manual_seed(int(seed))
         g = generate_forest(num_envs, config, gen, device=device, home_xy=home_xy, goal_xy=goal_xy)
         return cls(g["geom_type"], g["geom_pos"], g["geom_rot"], g["geom_size"], g["geom_rgba"], None, device,
-                   **kwargs)
+                   bvh_constructor=bvh_constructor)
 
     # ------------------------------------------------------------------ validation
 
