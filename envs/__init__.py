@@ -5,14 +5,19 @@ Design (one concern per file; data flows top to bottom)::
 
     forest.py      seeded, vectorised forest generator -> padded geom tensors (N, G, ...)
     mjcf.py        geom tensors <-> MJCF text (write a forest for MuJoCo's viewer)
+    geometry.py    quaternion / rotation helpers (wxyz, batched torch), GEOM_NONE
+    mujoco_import.py  MjModel -> geom tensors + world-frame triangles (meshes, height fields)
+    tessellate.py  height-field solids and primitive meshes (the triangle-mesh baseline)
     scene.py       Scene: the static geometry of N envs on one torch device, built from MuJoCo
                    (MjModel / MJCF string / path, one for all or one per env) or from forest.py;
-                   owns the Warp acceleration structures; clearance(points) for crash checks
-    render.py      Warp kernels (module level, # In: / # Out:) + one launcher per output:
-                   z-depth ray casting, clearance; shared ray maths in @wp.func
+                   owns the Warp acceleration structures (grouped BVH, grouped mesh)
+    render.py      Warp ray-casting kernels (module level, # In: / # Out:) and the depth launcher;
+                   per-geom-type ray maths in @wp.func, matching MuJoCo's mj_ray
+    clearance.py   clearance kernel + launcher: distance from N points to the nearest surface
     camera.py      DepthCamera: intrinsics (SPEC §2), mounting, poses (N,3)+(N,4 wxyz) ->
                    depth (N,H,W) float32 metres; preallocated buffers, CUDA-graph capture
     noise.py       sensor noise models (Gaussian per paper §4.1, range-proportional, dropout)
+    nav_config.py  NavConfig: every env parameter, documented, with presets
     dynamics.py    first-order body-velocity / yaw-rate tracking with acceleration limits
     rewards.py     pure functions: the named reward terms of paper eq. (1)-(3)
     navigation.py  ForestNavEnv (TorchRL EnvBase, batch [N]); frame stacking and 10/20 Hz timing
