@@ -88,6 +88,7 @@ def test_critic_output_shape_and_keys():
     assert critic(td)["state_action_value"].shape == (16, 1)
 
 
+@pytest.mark.filterwarnings("ignore:No target network updater")
 def test_heads_fit_torchrl_sacloss_twin_q():
     torch.manual_seed(0)
     actor = make_actor(24, 9, _spec(), hidden=32, depth=2)
