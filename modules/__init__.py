@@ -48,6 +48,7 @@ from .factories import (
     make_encoder,
     make_encoder_module,
 )
+from .export import DeterministicPolicy, export_policy, load_exported
 from .fae import FocusDecoder, FocusEncoder
 from .focus import Focus, InverseFocus, focus, inverse_focus
 from .heads import ActorNet, QNet, make_actor, make_critic
@@ -61,6 +62,7 @@ __all__ = [
     "BatchFlatten",
     "CNNEncoder",
     "Detach",
+    "DeterministicPolicy",
     "Focus",
     "FocusDecoder",
     "FocusEncoder",
@@ -70,8 +72,10 @@ __all__ = [
     "RAEDecoder",
     "RAEEncoder",
     "ViTEncoder",
+    "export_policy",
     "focus",
     "inverse_focus",
+    "load_exported",
     "make_actor",
     "make_critic",
     "make_decoder",
