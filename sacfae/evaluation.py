@@ -25,6 +25,7 @@ mean), in ``eval()`` mode, without gradients.
 from __future__ import annotations
 
 import dataclasses
+import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -317,10 +318,12 @@ def evaluate(
     factory = policy if getattr(policy, "_sacfae_env_factory", False) else None
     results: dict[str, list[Episode]] = {}
     resolved: dict[str, Any] = {}
+    seconds: dict[str, float] = {}
     bar = tqdm(total=episodes * len(scenes), desc="evaluate", unit="episode", disable=not progress)
     acting = None
     try:
         for scene in scenes:
+            start = time.perf_counter()
             env = make_env(scene, num_envs, device, wave_seed(seed, scene, 0), env_config)
             dt = float(getattr(getattr(env, "config", None), "dt", 0.05))
             if dataclasses.is_dataclass(getattr(env, "config", None)):
@@ -342,6 +345,7 @@ def evaluate(
                     acting.train()
                 env.close()
             results[scene] = flown
+            seconds[scene] = round(time.perf_counter() - start, 2)
     finally:
         bar.close()
     metrics = {}
@@ -353,7 +357,8 @@ def evaluate(
     label = name or type(acting).__name__
     config = {"policy": label, "scenes": list(scenes), "episodes": episodes, "seed": seed,
               "num_envs": num_envs, "device": str(device), "dt": dt,
-              "env_config": {**DEFAULT_ENV_CONFIG, **(env_config or {})}, "nav_config": resolved}
+              "env_config": {**DEFAULT_ENV_CONFIG, **(env_config or {})}, "nav_config": resolved,
+              "wall_seconds": seconds}
     return EvaluationResult(policy=label, seed=seed, num_envs=num_envs, episodes=results,
                             metrics=metrics, config=config)
 

@@ -106,6 +106,8 @@ def test_files_written(goal_result, tmp_path):
     assert "| GoalSeeking |" in md and "SAC_FAE (paper)" in md and "GoalSeeking (ours)" in md
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["scenes"]["medium"]["SR"]["n"] == 3 and metrics["config"]["num_envs"] == 2
+    assert metrics["config"]["nav_config"]["width"] == 32 and metrics["config"]["nav_config"]["frame_stack"] == 4
+    assert list(metrics["config"]["wall_seconds"]) == ["simple", "medium", "complex"]
     # Plots and GIFs (matplotlib is slow to start: one scene only).
     simple = dataclasses.replace(goal_result, episodes={"simple": goal_result.episodes["simple"]},
                                  metrics={"simple": goal_result.metrics["simple"]})
