@@ -4,9 +4,11 @@ One update = sample a batch from the on-device replay, SACFAELoss forward (encod
 encoder, twin Q, actor, α, reconstruction), one backward of the summed loss, one Adam step and
 the target-updater step — what the trainer does 200 times per finished episode.
 
-Variants: ``eager`` vs ``compile`` (``torch.compile`` of the loss computation: the optimizer step
-and backward stay eager, NOTES_LIBRARIES), each in fp32 and under bf16 autocast. CPU by default
-with a small batch and few repeats so that it finishes in about a minute; on a GPU::
+Variants (``sacfae.trainer.make_update_step``, exactly what the trainer runs): ``eager``,
+``compile`` (``torch.compile`` of the loss computation; backward and step stay eager,
+NOTES_LIBRARIES), ``cudagraph`` (the whole step replayed as one CUDA graph, capturable Adam; CUDA
+only) and ``compile+cudagraph``; each in fp32 and under bf16 autocast. A variant that fails is
+reported and skipped. CPU by default with a small batch and few repeats; on a GPU::
 
     python recipes/bench_update.py --device cuda --batch-size 256 --repeats 200 --variants all
 
@@ -22,7 +24,6 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import argparse
-import contextlib
 import json
 import time
 
@@ -32,9 +33,10 @@ from tensordict import TensorDict
 from sacfae.config import ENCODERS, make_config
 from sacfae.factories import (EnvSpecs, make_agent, make_loss, make_optimizer, make_replay,
                               make_target_updater)
-from sacfae.loss import total_loss
+from sacfae.trainer import make_update_step
 
-VARIANTS = ("eager-fp32", "eager-bf16", "compile-fp32", "compile-bf16")
+VARIANTS = tuple(f"{mode}-{dtype}" for mode in ("eager", "compile", "cudagraph", "compile+cudagraph")
+                 for dtype in ("fp32", "bf16"))
 
 
 def fake_transitions(n: int, specs: EnvSpecs, device) -> TensorDict:
@@ -56,8 +58,11 @@ def fake_transitions(n: int, specs: EnvSpecs, device) -> TensorDict:
 
 def bench(variant: str, encoder: str, device: torch.device, batch_size: int, repeats: int,
           warmup: int) -> float:
+    mode, dtype = variant.rsplit("-", 1)
+    cudagraphs = "cudagraph" in mode
     cfg = make_config("paper", {"model.encoder": encoder, "optim.batch_size": batch_size,
-                                "replay.capacity": max(4 * batch_size, 1024)})
+                                "replay.capacity": max(4 * batch_size, 1024),
+                                "train.cudagraphs": cudagraphs})
     specs = EnvSpecs((4, 120, 160), 9, (-1.0,) * 4, (1.0,) * 4)
     torch.manual_seed(0)
     loss = make_loss(cfg, make_agent(cfg, specs, device))
@@ -66,17 +71,12 @@ def bench(variant: str, encoder: str, device: torch.device, batch_size: int, rep
     replay = make_replay(cfg, device)
     for _ in range(4):
         replay.extend(fake_transitions(cfg.replay.capacity // 4, specs, device))
-    compute = torch.compile(loss) if variant.startswith("compile") else loss
-    autocast = (torch.autocast(device.type, dtype=torch.bfloat16) if variant.endswith("bf16")
-                else contextlib.nullcontext())
+    step = make_update_step(loss, optimizer, compile=mode.startswith("compile"),
+                            cudagraphs=cudagraphs, autocast="bf16" if dtype == "bf16" else "none")
+    loss.train()
 
     def update():
-        batch = replay.sample()
-        with autocast:
-            losses = compute(batch)
-        optimizer.zero_grad(set_to_none=True)
-        total_loss(losses).backward()
-        optimizer.step()
+        step(replay.sample())
         updater.step()
 
     for _ in range(warmup):
@@ -98,7 +98,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--batch-size", type=int, default=None,
                         help="default 256 on CUDA, 32 on CPU")
     parser.add_argument("--repeats", type=int, default=None, help="default 100 on CUDA, 5 on CPU")
-    parser.add_argument("--warmup", type=int, default=None, help="default 20 on CUDA, 2 on CPU")
+    parser.add_argument("--warmup", type=int, default=None,
+                        help="default 20 on CUDA (>= the CUDA graph's 5 warm-up calls), 2 on CPU")
     parser.add_argument("--variants", default="eager-fp32,eager-bf16",
                         help=f"comma-separated subset of {','.join(VARIANTS)}, or 'all'")
     args = parser.parse_args(argv)
@@ -117,9 +118,17 @@ def main(argv=None) -> dict:
         torch.backends.cudnn.benchmark = True
     results = {}
     for v in variants:
-        rate = bench(v, args.encoder, device, batch, repeats, warmup)
+        if "cudagraph" in v and not cuda:
+            print(f"{v:22s} skipped: CUDA graphs need --device cuda")
+            continue
+        try:
+            rate = bench(v, args.encoder, device, batch, repeats, warmup)
+        except Exception as err:  # report and go on: one broken variant must not hide the rest
+            print(f"{v:22s} FAILED: {type(err).__name__}: {str(err)[:300]}")
+            results[v] = None
+            continue
         results[v] = rate
-        print(f"{v:14s} {args.encoder} batch {batch:4d} on {device}: {rate:8.2f} updates/s")
+        print(f"{v:22s} {args.encoder} batch {batch:4d} on {device}: {rate:8.2f} updates/s")
     summary = {"device": str(device), "encoder": args.encoder, "batch_size": batch,
                "repeats": repeats, "updates_per_s": results}
     print(json.dumps(summary))

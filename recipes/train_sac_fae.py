@@ -37,8 +37,8 @@ def main(argv=None) -> dict:
 
     # env: N parallel forests for training, a separate one for greedy evaluation
     env = make_env(cfg, device)
-    eval_env = make_env(cfg, device, num_envs=min(cfg.env.num_envs, cfg.train.eval_episodes),
-                        seed=cfg.seed + 10_000)
+    eval_env = (make_env(cfg, device, num_envs=min(cfg.env.num_envs, cfg.train.eval_episodes),
+                         seed=cfg.seed + 10_000) if cfg.train.eval_episodes else None)
 
     # modules: encoder (+ decoder for FAE/RAE), actor, ONE critic, built from the env's specs
     agent = make_agent(cfg, env_specs(env), device)

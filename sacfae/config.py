@@ -75,8 +75,10 @@ class LossConfig:
     (TorchRL's default is smooth-L1)."""
     target_entropy: Any = "auto"
     """SAC's target entropy; ``auto`` = −(action dims) = −4."""
-    alpha_init: float = 1.0
-    """Initial temperature α of automatic entropy tuning (TorchRL's default)."""
+    alpha_init: float = 0.1
+    """Initial temperature α of automatic entropy tuning: SAC-AE's ``init_temperature`` 0.1
+    (the paper does not say; TorchRL's default 1.0 kept a quick run near-random for thousands
+    of updates, measured)."""
     latent_lambda: float = 1e-6
     """SAC-AE latent L2 penalty λ_z on 0.5·‖z‖² (FAE/RAE only)."""
     decoder_weight_decay: float = 1e-7
@@ -131,7 +133,8 @@ class TrainConfig:
     eval_every: int = 100
     """Run a greedy evaluation every this many finished episodes (0: only at the end)."""
     eval_episodes: int = 10
-    """Episodes per periodic evaluation (the final Table 2 evaluation is ``sacfae-evaluate``)."""
+    """Episodes per periodic greedy evaluation, 0 for none (the seeded Table 2 evaluation is
+    ``sacfae-evaluate``)."""
     checkpoint_every: int = 50
     """Write a checkpoint every this many finished episodes (and always at the end)."""
     log_every: int = 1
@@ -142,6 +145,10 @@ class TrainConfig:
     """Show a tqdm progress bar."""
     compile: bool = False
     """``torch.compile`` the loss computation (see ``recipes/bench_update.py``)."""
+    cudagraphs: bool = False
+    """Replay each update (forward, backward, Adam step) as one CUDA graph (CUDA only)."""
+    autocast: str = "none"
+    """``none`` (fp32) or ``bf16``: autocast around the loss computation."""
 
 
 @dataclass
@@ -212,6 +219,7 @@ _CHOICES = {
     "env.density": DENSITIES,
     "loss.loss_function": LOSS_FUNCTIONS,
     "replay.depth_dtype": REPLAY_DTYPES,
+    "train.autocast": ("none", "bf16"),
 }
 
 

@@ -130,7 +130,8 @@ def make_loss(cfg: Config, agent: Agent) -> loss_lib.SACFAELoss:
 
 
 def make_optimizer(cfg: Config, loss: loss_lib.SACFAELoss) -> torch.optim.Optimizer:
-    return loss_lib.make_optimizer(loss, cfg.optim.lr, cfg.loss.decoder_weight_decay)
+    return loss_lib.make_optimizer(loss, cfg.optim.lr, cfg.loss.decoder_weight_decay,
+                                   capturable=cfg.train.cudagraphs)
 
 
 def make_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.TargetUpdater:

@@ -234,10 +234,11 @@ class TargetUpdater:
         return True
 
 
-def make_optimizer(loss: SACFAELoss, lr: float = 3e-4,
-                   decoder_weight_decay: float = 1e-7) -> torch.optim.Adam:
+def make_optimizer(loss: SACFAELoss, lr: float = 3e-4, decoder_weight_decay: float = 1e-7,
+                   capturable: bool = False) -> torch.optim.Adam:
     """One Adam over every group (lr 3e-4, Table 1); the decoder's group has SAC-AE's weight
-    decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``)."""
+    decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``). Fused on CUDA;
+    ``capturable=True`` for CUDA-graph capture of the step."""
     groups = loss.parameter_groups()
     param_groups = [{"params": groups[k], "name": k} for k in ("encoder", "actor", "critic", "alpha")]
     if groups["decoder"]:
@@ -245,4 +246,4 @@ def make_optimizer(loss: SACFAELoss, lr: float = 3e-4,
                              "weight_decay": decoder_weight_decay})
     params = [p for g in param_groups for p in g["params"]]
     fused = bool(params) and all(p.is_cuda for p in params)
-    return torch.optim.Adam(param_groups, lr=lr, fused=fused or None)
+    return torch.optim.Adam(param_groups, lr=lr, fused=fused or None, capturable=capturable)

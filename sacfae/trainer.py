@@ -14,6 +14,7 @@ a resumed run refills it before updating again.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -35,6 +36,41 @@ REWARD_TERMS = ("progress", "time", "blind", "goal", "crash")
 TIME_KEYS = ("collect_s", "update_s", "updates_per_s", "env_steps_per_s", "elapsed_s")
 
 
+def make_update_step(loss, optimizer, *, compile: bool = False, cudagraphs: bool = False,
+                     autocast: str = "none"):
+    """``step(batch) -> detached loss TensorDict``: forward, one backward of the summed terms,
+    one optimizer step. The target update stays outside (its every-2 schedule is host control
+    flow, which a CUDA graph cannot hold).
+
+    ``compile``: ``torch.compile`` of the loss computation only (backward and step break graphs).
+    ``cudagraphs``: the whole step as one CUDA graph (tensordict's ``CudaGraphModule``; needs a
+    CUDA device and an optimizer built with ``capturable=True``). ``autocast="bf16"``: bf16
+    autocast around the loss computation.
+    """
+    compute = torch.compile(loss) if compile else loss
+    device_type = next(loss.parameters()).device.type
+    if autocast not in ("none", "bf16"):
+        raise ValueError(f"autocast={autocast!r} is not accepted; accepted: none, bf16")
+
+    def step(batch):
+        ctx = (torch.autocast(device_type, dtype=torch.bfloat16) if autocast == "bf16"
+               else contextlib.nullcontext())
+        with ctx:
+            losses = compute(batch)
+        total_loss(losses).backward()
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+        return losses.detach()
+
+    if cudagraphs:
+        if device_type != "cuda":
+            raise ValueError("cudagraphs=True needs the networks on a CUDA device")
+        from tensordict.nn import CudaGraphModule
+
+        return CudaGraphModule(step, warmup=5)
+    return step
+
+
 def log_keys() -> list[str]:
     return ([f"train/{k}" for k in TRAIN_KEYS] + [f"eval/{k}" for k in EVAL_KEYS]
             + [f"loss/{k}" for k in LOSS_LOG] + [f"reward/{k}" for k in REWARD_TERMS]
@@ -53,7 +89,9 @@ class Trainer:
         self.collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
         self.counters = {"rounds": 0, "episodes": 0, "env_steps": 0, "updates": 0,
                          "elapsed_s": 0.0}
-        self.compute = torch.compile(loss) if cfg.train.compile else loss
+        self.update_step = make_update_step(loss, optimizer, compile=cfg.train.compile,
+                                            cudagraphs=cfg.train.cudagraphs,
+                                            autocast=cfg.train.autocast)
         self.folder.mkdir(parents=True, exist_ok=True)
         resumed = resume and (self.folder / "checkpoint.pt").exists()
         self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard, resume=resumed)
@@ -102,11 +140,7 @@ class Trainer:
         self.loss.train()
         acc = None
         for _ in range(n):
-            batch = self.replay.sample()
-            losses = self.compute(batch)
-            self.optimizer.zero_grad(set_to_none=True)
-            total_loss(losses).backward()
-            self.optimizer.step()
+            losses = self.update_step(self.replay.sample())
             self.updater.step()
             acc = losses.detach() if acc is None else acc + losses.detach()
         self.counters["updates"] += n
@@ -162,7 +196,7 @@ class Trainer:
                 return every > 0 and c["episodes"] // every > episodes_before // every
 
             done = c["episodes"] >= tc.episodes
-            do_eval = crossed(tc.eval_every) or (done and tc.eval_episodes > 0)
+            do_eval = self.eval_env is not None and (crossed(tc.eval_every) or done)
             do_ckpt = crossed(tc.checkpoint_every) or done
             if do_eval or do_ckpt or c["rounds"] % tc.log_every == 0:
                 row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}

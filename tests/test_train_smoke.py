@@ -24,9 +24,11 @@ def recipe():
 
 def test_smoke_run_then_resume(tmp_path):
     out = tmp_path / "run"
-    summary = recipe().main(["--preset", "smoke", "--output", str(out), "--device", "cpu"])
+    summary = recipe().main(["--preset", "smoke", "--output", str(out), "--device", "cpu",
+                             "--tensorboard"])
     assert {"config.json", "progress.csv", "checkpoint.pt", "learning_curve.png"} <= {
         p.name for p in out.iterdir()}
+    assert any((out / "tensorboard").glob("events.out.tfevents.*"))
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["preset"] == "smoke" and cfg["model"]["encoder"] == "fae"
     rows = read_csv(out / "progress.csv")
