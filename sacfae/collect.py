@@ -12,7 +12,13 @@ done | terminated)`` — the terminal next observation is the real one (not NaN,
 view), and a timeout is ``truncated``, not ``terminated``, so TD(0) bootstraps through it.
 
 Host syncs: one per step (has any env finished?), which the round's stopping rule needs; episode
-statistics are copied to the host only at steps where an episode finished.
+statistics are copied to the host only at steps where an episode finished. Transitions reach the
+replay in blocks of ``write_every`` steps (one ``extend`` each; all are in before a round ends).
+
+Measured on a shared 2-core CPU (``quick`` preset: 4 envs, 32x24 depth, 600 batched steps, the
+policy acting): this loop 673 transitions/s, TorchRL's ``Collector`` (50-step batches, then one
+``extend``) 658/s — on par (with one ``extend`` per step this loop was 594/s). It is kept for the
+episode-count stopping rule, not for speed.
 """
 
 from __future__ import annotations
@@ -61,9 +67,10 @@ class BatchCollector:
             actions from the env's action spec (SAC-AE's warm-up).
     """
 
-    def __init__(self, env, policy, replay, random_steps: int = 0):
+    def __init__(self, env, policy, replay, random_steps: int = 0, write_every: int = 16):
         self.env, self.policy, self.replay = env, policy, replay
         self.random_steps = random_steps
+        self.write_every = write_every
         self.total_transitions = 0
         self._td = None
 
@@ -78,6 +85,7 @@ class BatchCollector:
         stats = RoundStats()
         td = self._td
         n = self.env.batch_size.numel()
+        pending = []  # steps not yet in the replay: one extend per write_every steps is cheaper
         while stats.steps < max_steps and len(stats.episodes) < min_episodes:
             if self.total_transitions < self.random_steps:
                 td.set("action", self.env.action_spec.rand())
@@ -85,7 +93,10 @@ class BatchCollector:
                 with set_exploration_type(ExplorationType.RANDOM):
                     td = self.policy(td)
             out, td = self.env.step_and_maybe_reset(td)
-            self.replay.extend(out.select(*STORED_KEYS))
+            pending.append(out.select(*STORED_KEYS))
+            if len(pending) >= self.write_every:
+                self.replay.extend(torch.cat(pending))
+                pending = []
             nxt = out.get("next")
             if "reward_terms" in nxt.keys():
                 for k, v in nxt.get("reward_terms").items():
@@ -96,6 +107,8 @@ class BatchCollector:
             self.total_transitions += n
             if bool(done.any()):
                 stats.episodes.extend(episode_records(nxt, done))
+        if pending:
+            self.replay.extend(torch.cat(pending))
         self._td = td
         return stats
 

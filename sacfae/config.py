@@ -12,9 +12,11 @@ Presets:
                (density ``empty``: no obstacles, so only the goal-seeking half of the task).
                The paper's networks cost ~1.5 s per batch-16 update on such a CPU (measured), so
                this preset shrinks what it must: a 32x24 depth image (same 120° FOV; the empty
-               field shows only ground), MLPs of 2 x 256, 64 latent features, batch 64, 4 envs,
-               a goal 10 m away, 200-step episodes, 40 updates per finished episode, 120
-               episodes and a smaller replay. The algorithm is the paper's.
+               field shows only ground), MLPs of 2 x 256, 64 latent features, batch 32, 4 envs,
+               a goal 8 m away that the drone starts facing (``initial_yaw="goal"``),
+               200-step episodes, 100 updates per finished episode, 100 episodes and a smaller
+               replay. The algorithm is the paper's. (Measured: with a 10 m goal at a random
+               bearing and 4,800 updates it had not learned yet.)
     ``smoke``  seconds: for tests of the plumbing, not for learning (tiny budget, 32x24 depth,
                tiny networks, small replay).
 """
@@ -173,20 +175,20 @@ PRESETS: dict[str, dict[str, Any]] = {
     "quick": {
         "env.density": "empty",
         "env.max_steps": 200,
-        "env.options": {"width": 32, "height": 24, "goal_radius": 10.0},
+        "env.options": {"width": 32, "height": 24, "goal_radius": 8.0, "initial_yaw": "goal"},
+        "env.num_envs": 4,
         "model.feature_dim": 64,
         "model.hidden": 256,
         "model.mlp_depth": 2,
-        "env.num_envs": 4,
-        "optim.batch_size": 64,
-        "optim.updates_per_episode": 40,
+        "optim.batch_size": 32,
+        "optim.updates_per_episode": 100,
         "optim.max_updates_per_round": 400,
         "optim.init_random_steps": 400,
         "replay.capacity": 8_192,
         "collect.episodes_per_round": 2,
         "collect.max_steps_per_round": 200,
-        "train.episodes": 120,
-        "train.eval_every": 40,
+        "train.episodes": 100,
+        "train.eval_every": 25,
         "train.eval_episodes": 8,
         "train.checkpoint_every": 20,
     },
