@@ -6,6 +6,7 @@ Layout of a run folder::
 
     config.json        the resolved config (also inside the checkpoint)
     checkpoint.pt      the latest checkpoint (``torch.save`` of plain dicts and tensors)
+    best_policy.pt     config, specs and policy of the best greedy evaluation so far
 
 A checkpoint holds ``policy`` (encoder and actor state dicts, all ``load_policy`` needs),
 ``loss`` (every network incl. targets, α), ``optimizer``, ``updater_calls``, ``counters``,
@@ -116,7 +117,8 @@ class ActingPolicy(TensorDictModuleBase):
 
 
 def load_policy(path: str | os.PathLike, device="cpu", deterministic: bool = True) -> ActingPolicy:
-    """Rebuild the acting policy of a checkpoint (folder or file) on ``device``."""
+    """Rebuild the acting policy of a checkpoint (a run folder -> its ``checkpoint.pt``, or a
+    ``.pt`` file such as ``best_policy.pt``) on ``device``."""
     from .factories import EnvSpecs, make_agent, make_policy
 
     payload = load_checkpoint(path, map_location=device)

@@ -8,7 +8,9 @@ in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
 
 Hot path: loss terms are accumulated on the device; values reach the host once per log row.
 A checkpoint is written only right after a log row, so ``resume`` truncates the CSV to the
-checkpoint's round and continues with no lost or duplicated rows. The replay is not checkpointed:
+checkpoint's round and continues with no lost or duplicated rows. The policy of the best greedy
+evaluation is also kept (``best_policy.pt``; SAC's last policy is not always its best). A Ctrl-C
+loses at most the rounds since the last checkpoint. The replay is not checkpointed:
 a resumed run refills it before updating again.
 """
 
@@ -27,6 +29,7 @@ from .config import Config, config_to_dict, save_config
 from .loss import LOSS_KEYS, total_loss
 from .logging import RunLogger, plot_learning_curve
 
+BEST_POLICY = "best_policy.pt"
 TRAIN_KEYS = ("episodes", "env_steps", "updates", "success_rate", "crash_rate", "timeout_rate",
               "return", "length", "mean_speed", "replay_size")
 EVAL_KEYS = ("success_rate", "crash_rate", "timeout_rate", "return", "length", "spl",
@@ -92,6 +95,7 @@ class Trainer:
         self.update_step = make_update_step(loss, optimizer, compile=cfg.train.compile,
                                             cudagraphs=cfg.train.cudagraphs,
                                             autocast=cfg.train.autocast)
+        self.best_eval = (-1.0, -float("inf"))  # (success rate, return) of the best evaluation
         self.folder.mkdir(parents=True, exist_ok=True)
         resumed = resume and (self.folder / "checkpoint.pt").exists()
         self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard, resume=resumed)
@@ -111,6 +115,7 @@ class Trainer:
             "optimizer": self.optimizer.state_dict(),
             "updater_calls": self.updater.calls,
             "counters": dict(self.counters),
+            "best_eval": list(self.best_eval),
             "rng": {"torch": torch.get_rng_state(),
                     **({"cuda": torch.cuda.get_rng_state()} if torch.cuda.is_available() else {})},
         }
@@ -121,6 +126,7 @@ class Trainer:
         self.optimizer.load_state_dict(payload["optimizer"])
         self.updater.calls = int(payload["updater_calls"])
         self.counters.update(payload["counters"])
+        self.best_eval = tuple(payload.get("best_eval", self.best_eval))
         torch.set_rng_state(payload["rng"]["torch"].cpu())
         if "cuda" in payload["rng"] and torch.cuda.is_available():
             torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
@@ -133,6 +139,18 @@ class Trainer:
 
     def checkpoint(self) -> Path:
         return save_checkpoint(self.folder, self.state())
+
+    def save_if_best(self, result: dict[str, float]) -> bool:
+        """Keep the policy of the best greedy evaluation so far (success rate, then return) in
+        ``best_policy.pt``: SAC's last policy is not always its best (``load_policy`` reads it)."""
+        score = (result["success_rate"], result["return"])
+        if score <= self.best_eval:
+            return False
+        self.best_eval = score
+        state = self.state()
+        save_checkpoint(self.folder / BEST_POLICY, {
+            k: state[k] for k in ("config", "specs", "policy", "counters", "best_eval")})
+        return True
 
     # ------------------------------------------------------------------ steps
     def update(self, n: int):
@@ -217,6 +235,7 @@ class Trainer:
                             "time/elapsed_s": c["elapsed_s"]})
                 if do_eval:
                     last_eval = self.evaluate()
+                    self.save_if_best(last_eval)
                     row.update({f"eval/{k}": v for k, v in last_eval.items()
                                 if f"eval/{k}" in self.logger.keys})
                 self.logger.log(row, c["rounds"])
@@ -234,6 +253,7 @@ class Trainer:
         self.logger.close()
         png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
         return {"folder": str(self.folder), "counters": dict(c), "eval": last_eval,
+                "best_eval": {"success_rate": self.best_eval[0], "return": self.best_eval[1]},
                 "learning_curve": str(png)}
 
     _last_updates = 0
@@ -248,4 +268,8 @@ def print_summary(summary: dict) -> None:
         print(f"greedy eval over {int(e['episodes'])} episodes: success {e['success_rate']:.2f}, "
               f"crash {e['crash_rate']:.2f}, timeout {e['timeout_rate']:.2f}, "
               f"SPL {e['spl']:.2f}, return {e['return']:.1f}")
+    best = summary.get("best_eval")
+    if best and best["success_rate"] >= 0:
+        print(f"best greedy eval: success {best['success_rate']:.2f}, return "
+              f"{best['return']:.1f} (policy in {summary['folder']}/{BEST_POLICY})")
     print(f"learning curve: {summary['learning_curve']}")

@@ -29,6 +29,7 @@ def test_smoke_run_then_resume(tmp_path):
     assert {"config.json", "progress.csv", "checkpoint.pt", "learning_curve.png"} <= {
         p.name for p in out.iterdir()}
     assert any((out / "tensorboard").glob("events.out.tfevents.*"))
+    assert load_policy(out / "best_policy.pt").act(torch.rand(1, 4, 24, 32), torch.randn(1, 9)).shape == (1, 4)
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["preset"] == "smoke" and cfg["model"]["encoder"] == "fae"
     rows = read_csv(out / "progress.csv")
