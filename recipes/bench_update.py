@@ -35,7 +35,8 @@ from sacfae.factories import (EnvSpecs, make_agent, make_loss, make_optimizer, m
                               make_target_updater)
 from sacfae.trainer import make_update_step
 
-VARIANTS = tuple(f"{mode}-{dtype}" for mode in ("eager", "compile", "cudagraph", "compile+cudagraph")
+# Cheapest to set up first: a time limit that cuts the run short still reports the main ones.
+VARIANTS = tuple(f"{mode}-{dtype}" for mode in ("eager", "cudagraph", "compile", "compile+cudagraph")
                  for dtype in ("fp32", "bf16"))
 
 
@@ -119,16 +120,17 @@ def main(argv=None) -> dict:
     results = {}
     for v in variants:
         if "cudagraph" in v and not cuda:
-            print(f"{v:22s} skipped: CUDA graphs need --device cuda")
+            print(f"{v:22s} skipped: CUDA graphs need --device cuda", flush=True)
             continue
         try:
             rate = bench(v, args.encoder, device, batch, repeats, warmup)
         except Exception as err:  # report and go on: one broken variant must not hide the rest
-            print(f"{v:22s} FAILED: {type(err).__name__}: {str(err)[:300]}")
+            print(f"{v:22s} FAILED: {type(err).__name__}: {str(err)[:300]}", flush=True)
             results[v] = None
             continue
         results[v] = rate
-        print(f"{v:22s} {args.encoder} batch {batch:4d} on {device}: {rate:8.2f} updates/s")
+        print(f"{v:22s} {args.encoder} batch {batch:4d} on {device}: {rate:8.2f} updates/s",
+              flush=True)
     summary = {"device": str(device), "encoder": args.encoder, "batch_size": batch,
                "repeats": repeats, "updates_per_s": results}
     print(json.dumps(summary))
