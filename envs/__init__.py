@@ -21,7 +21,8 @@ Design (one concern per file; data flows top to bottom)::
     dynamics.py    first-order body-velocity / yaw-rate tracking with acceleration limits
     rewards.py     pure functions: the named reward terms of paper eq. (1)-(3)
     navigation.py  ForestNavEnv (TorchRL EnvBase, batch [N]); frame stacking and 10/20 Hz timing
-    gym_adapter.py Gymnasium single and vector adapters; "sacfae/ForestNav-v0"
+    gym_adapter.py Gymnasium single and vector adapters
+    registration.py  registers "sacfae/ForestNav-v0" on import (strings only: cheap)
 
 Scene geometry contract (what scene.py, forest.py, mjcf.py and render.py share):
     geom_type  (N, G) int32    MuJoCo ``mjtGeom`` codes; ``GEOM_NONE`` (-1) marks padding/disabled
@@ -31,8 +32,8 @@ Scene geometry contract (what scene.py, forest.py, mjcf.py and render.py share):
     triangles                  meshes and height fields, tessellated to world-frame triangles,
                                one Warp mesh (grouped by env) for the whole batch
 
-Heavy names are imported lazily so that ``import sacfae.envs`` (and Gymnasium's plugin
-discovery) stays cheap.
+Heavy names are imported lazily so that ``import sacfae.envs`` stays cheap; it registers the
+Gymnasium id ``sacfae/ForestNav-v0`` (no torch or Warp import needed for that).
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ _LAZY = {
 }
 
 __all__ = sorted(_LAZY)
+
+from .registration import register_envs as _register_envs  # noqa: E402
+
+_register_envs()
 
 
 def __getattr__(name: str):

@@ -10,12 +10,10 @@
   step after an env finished resets it (its action is ignored, reward 0, not done).
   ``infos`` = ``{"reward_terms": {name: (N,)}, "episode": {key: (N,)}, "_episode": done (N,)}``.
 
-Registration: :func:`register_envs` (cheap, idempotent: no scene is built) registers the id with
-both an ``entry_point`` and a ``vector_entry_point``. It runs when this module is imported.
-Gymnasium 1.4 no longer loads the ``gymnasium.envs`` entry points declared in pyproject, so use
-either ``import sacfae.envs.gym_adapter`` before ``gymnasium.make("sacfae/ForestNav-v0")`` or the
-self-importing form ``gymnasium.make("sacfae.envs.gym_adapter:sacfae/ForestNav-v0")``; vector
-form ``gymnasium.make_vec("sacfae/ForestNav-v0", num_envs=N)``. Keyword arguments go to
+Registration (``envs/registration.py``) runs on ``import sacfae.envs``: ``import sacfae.envs``
+then ``gymnasium.make("sacfae/ForestNav-v0")``, or the self-importing form
+``gymnasium.make("sacfae.envs:sacfae/ForestNav-v0")``; vector form
+``gymnasium.make_vec("sacfae/ForestNav-v0", num_envs=N)``. Keyword arguments go to
 ForestNavEnv (``density``, ``device``, ``seed`` and any NavConfig field).
 """
 
@@ -27,18 +25,9 @@ import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-ENV_ID = "sacfae/ForestNav-v0"
+from .registration import ENV_ID, register_envs
 
-
-def register_envs() -> None:
-    """Register ``sacfae/ForestNav-v0`` (single and vector entry points); safe to call twice."""
-    if ENV_ID in gym.registry:
-        return
-    gym.register(
-        id=ENV_ID,
-        entry_point="sacfae.envs.gym_adapter:ForestNavGymEnv",
-        vector_entry_point="sacfae.envs.gym_adapter:ForestNavVectorEnv",
-    )
+__all__ = ["ENV_ID", "ForestNavGymEnv", "ForestNavVectorEnv", "register_envs"]
 
 
 def _single_spaces(env) -> tuple[spaces.Dict, spaces.Box]:
@@ -173,5 +162,3 @@ class ForestNavVectorEnv(VectorEnv):
     def close_extras(self, **kwargs):
         self._td = None
 
-
-register_envs()

@@ -1,5 +1,8 @@
 """Gymnasium adapters (envs/gym_adapter.py): registration, check_env, vector autoreset."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -31,8 +34,22 @@ def test_single_env_passes_gymnasium_check_env():
 
 
 def test_self_importing_id_form():
-    env = gym.make("sacfae.envs.gym_adapter:" + ENV_ID, density=0.0)
+    env = gym.make("sacfae.envs:" + ENV_ID, density=0.0)
     assert isinstance(env.unwrapped, ForestNavGymEnv)
+
+
+def test_importing_the_package_registers_without_heavy_imports():
+    # A fresh interpreter: `import sacfae.envs` alone registers the id, and imports neither torch
+    # nor Warp to do so; gymnasium.make then builds the env.
+    code = (
+        "import sys, gymnasium as gym, sacfae.envs\n"
+        "assert 'sacfae/ForestNav-v0' in gym.registry\n"
+        "assert 'torch' not in sys.modules and 'warp' not in sys.modules, sorted(sys.modules)\n"
+        "env = gym.make('sacfae/ForestNav-v0', density=0.0, max_steps=5)\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "assert obs['depth'].shape == (4, 120, 160)\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 
 def test_single_env_rejects_num_envs():
