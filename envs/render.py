@@ -254,75 +254,53 @@ def trace_analytic(
     return best
 
 
-@wp.kernel
-def depth_kernel(
-    # In:
-    bvh_id: wp.uint64,
-    mesh_id: wp.uint64,
-    env_root: wp.array2d(dtype=wp.int32),
-    geom_type: wp.array(dtype=wp.int32),
-    geom_pos: wp.array(dtype=wp.vec3),
-    geom_rot: wp.array(dtype=wp.mat33),
-    geom_size: wp.array(dtype=wp.vec3),
-    plane_idx: wp.array2d(dtype=wp.int32),
-    cam_pos: wp.array(dtype=wp.vec3),
-    cam_quat: wp.array(dtype=wp.vec4),
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    near: float,
-    far: float,
-    tile_w: int,
-    tile_h: int,
-    # Out:
-    depth: wp.array3d(dtype=float),
-):
-    """Scenes with triangles: analytic geoms, then the env's part of the grouped wp.Mesh."""
-    env, p = wp.tid()
-    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
-    o = cam_pos[env]
-    d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
-    best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
-    if env_root[env, 1] >= 0:
-        hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
-        if hit.result and hit.t < best:
-            best = hit.t
-    depth[env, px[0], px[1]] = wp.max(best, near)
+def _make_depth_kernel(with_triangles: bool):
+    """The z-depth kernel, with or without the triangle query (one source, two compiled forms:
+    for scenes without triangles, i.e. forests, the inlined mesh traversal would cost registers,
+    hence GPU occupancy, for nothing)."""
+
+    @wp.kernel
+    def depth_kernel(
+        # In:
+        bvh_id: wp.uint64,
+        mesh_id: wp.uint64,
+        env_root: wp.array2d(dtype=wp.int32),
+        geom_type: wp.array(dtype=wp.int32),
+        geom_pos: wp.array(dtype=wp.vec3),
+        geom_rot: wp.array(dtype=wp.mat33),
+        geom_size: wp.array(dtype=wp.vec3),
+        plane_idx: wp.array2d(dtype=wp.int32),
+        cam_pos: wp.array(dtype=wp.vec3),
+        cam_quat: wp.array(dtype=wp.vec4),
+        fx: float,
+        fy: float,
+        cx: float,
+        cy: float,
+        near: float,
+        far: float,
+        tile_w: int,
+        tile_h: int,
+        # Out:
+        depth: wp.array3d(dtype=float),
+    ):
+        """Analytic geoms (grouped BVH + planes), then the env's part of the grouped wp.Mesh."""
+        env, p = wp.tid()
+        px = pixel_of(p, depth.shape[2], tile_w, tile_h)
+        o = cam_pos[env]
+        d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
+        best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
+        if wp.static(with_triangles):
+            if env_root[env, 1] >= 0:
+                hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
+                if hit.result and hit.t < best:
+                    best = hit.t
+        depth[env, px[0], px[1]] = wp.max(best, near)
+
+    return depth_kernel
 
 
-@wp.kernel
-def depth_analytic_kernel(
-    # In:
-    bvh_id: wp.uint64,
-    mesh_id: wp.uint64,
-    env_root: wp.array2d(dtype=wp.int32),
-    geom_type: wp.array(dtype=wp.int32),
-    geom_pos: wp.array(dtype=wp.vec3),
-    geom_rot: wp.array(dtype=wp.mat33),
-    geom_size: wp.array(dtype=wp.vec3),
-    plane_idx: wp.array2d(dtype=wp.int32),
-    cam_pos: wp.array(dtype=wp.vec3),
-    cam_quat: wp.array(dtype=wp.vec4),
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    near: float,
-    far: float,
-    tile_w: int,
-    tile_h: int,
-    # Out:
-    depth: wp.array3d(dtype=float),
-):
-    """Scenes without triangles (forests): same as depth_kernel minus the mesh query, whose
-    inlined traversal would otherwise cost registers (GPU occupancy) for nothing."""
-    env, p = wp.tid()
-    px = pixel_of(p, depth.shape[2], tile_w, tile_h)
-    o = cam_pos[env]
-    d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
-    best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
-    depth[env, px[0], px[1]] = wp.max(best, near)
+depth_kernel = _make_depth_kernel(with_triangles=True)
+depth_analytic_kernel = _make_depth_kernel(with_triangles=False)
 
 
 @wp.kernel
