@@ -29,6 +29,11 @@ import warp as wp
 from . import render
 from .noise import GaussianNoise, NoiseConfig
 from .scene import Scene
+from .screen_bins import ScreenBins
+
+# How rays find the analytic geoms: "bins" (per-frame screen-space bins, BVH fallback in crowded
+# tiles; envs/screen_bins.py) or "bvh" (the grouped BVH walked per ray). Same image either way.
+ACCELS = ("bins", "bvh")
 
 
 class DepthCamera:
@@ -36,7 +41,8 @@ class DepthCamera:
 
     def __init__(self, scene: Scene, width: int = 160, height: int = 120, hfov_deg: float = 120.0,
                  near: float = 0.1, far: float = 15.0, noise: NoiseConfig | GaussianNoise | None = None,
-                 validate: bool = True, cuda_graph: bool = True):
+                 validate: bool = True, cuda_graph: bool = True, accel: str = "bins",
+                 bin_size: tuple[int, int] = (16, 8), bin_capacity: int = 32):
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a sacfae.envs.Scene, got {type(scene).__name__}")
         for name, value in (("width", width), ("height", height)):
@@ -50,6 +56,8 @@ class DepthCamera:
             noise = GaussianNoise(noise)
         elif noise is not None and not isinstance(noise, GaussianNoise):
             raise TypeError(f"noise must be None, a NoiseConfig or a GaussianNoise, got {type(noise).__name__}")
+        if accel not in ACCELS:
+            raise ValueError(f"accel must be one of {ACCELS}, got {accel!r}")
         self.scene, self.width, self.height = scene, width, height
         self.hfov_deg, self.near, self.far, self.noise, self.validate = float(hfov_deg), float(near), float(far), noise, validate
         self._fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
@@ -57,6 +65,9 @@ class DepthCamera:
         self._buf = torch.empty(N, height, width, device=dev, dtype=torch.float32)
         self._pos = torch.zeros(N, 3, device=dev)
         self._quat = torch.zeros(N, 4, device=dev)
+        self.accel = accel
+        self.bins = (ScreenBins(N, scene.geom_type.shape[1], width, height, scene.warp.device, bin_size, bin_capacity)
+                     if accel == "bins" else None)
         self._use_graph = cuda_graph and dev.type == "cuda"
         self._graph = None
         self._graph_version = -1
@@ -137,14 +148,15 @@ class DepthCamera:
             out.copy_(self._buf)
         else:
             render.launch_depth(self.scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
-                                self.intrinsics, wp.from_torch(out))
+                                self.intrinsics, wp.from_torch(out), bins=self.bins)
         if self.noise is not None:
             self.noise.apply_(out, self.near, self.far, generator)
         return out
 
     def _launch_buffers(self) -> None:
         render.launch_depth(self.scene, wp.from_torch(self._pos, dtype=wp.vec3),
-                            wp.from_torch(self._quat, dtype=wp.vec4), self.intrinsics, wp.from_torch(self._buf))
+                            wp.from_torch(self._quat, dtype=wp.vec4), self.intrinsics, wp.from_torch(self._buf),
+                            bins=self.bins)
 
     def _render_graph(self, pos: torch.Tensor, quat: torch.Tensor) -> None:
         """CUDA path: copy poses into the fixed inputs, replay (or first capture) the graph."""
@@ -170,4 +182,4 @@ class DepthCamera:
 
     def __repr__(self) -> str:
         return (f"DepthCamera({self.width}x{self.height}, hfov={self.hfov_deg}°, near={self.near}, "
-                f"far={self.far}, noise={self.noise}, envs={self.scene.num_envs})")
+                f"far={self.far}, noise={self.noise}, accel={self.accel!r}, envs={self.scene.num_envs})")

@@ -218,6 +218,51 @@ def camera_ray(quat: wp.vec4, u: int, v: int, fx: float, fy: float, cx: float, c
 
 
 @wp.func
+def trace_planes(
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    plane_idx: wp.array2d(dtype=wp.int32),
+    env: int,
+    o: wp.vec3,
+    d: wp.vec3,
+    best: float,
+) -> float:
+    """Nearest hit (< best) among an env's planes (infinite, so kept out of the BVH and bins)."""
+    for k in range(plane_idx.shape[1]):
+        g = plane_idx[env, k]
+        if g >= 0:
+            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    return best
+
+
+@wp.func
+def trace_bvh(
+    bvh_id: wp.uint64,
+    root: int,
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    o: wp.vec3,
+    d: wp.vec3,
+    best: float,
+) -> float:
+    """Nearest hit (< best) among the BVH primitives under ``root`` (one env's subtree)."""
+    query = wp.bvh_query_ray(bvh_id, o, d, root)
+    i = int(0)
+    while wp.bvh_query_next(query, i, best):
+        gt = geom_type[i]
+        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
+            if t >= 0.0 and t < best:
+                best = t
+    return best
+
+
+@wp.func
 def trace_analytic(
     bvh_id: wp.uint64,
     root: int,
@@ -236,28 +281,42 @@ def trace_analytic(
     Planes go first: the ground bounds most downward rays early, so the BVH walk then prunes
     every node behind it.
     """
-    best = far
-    for k in range(plane_idx.shape[1]):
-        g = plane_idx[env, k]
-        if g >= 0:
-            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
-            if t >= 0.0 and t < best:
-                best = t
-    query = wp.bvh_query_ray(bvh_id, o, d, root)
-    i = int(0)
-    while wp.bvh_query_next(query, i, best):
-        gt = geom_type[i]
-        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
-            t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
-            if t >= 0.0 and t < best:
-                best = t
+    best = trace_planes(geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
+    return trace_bvh(bvh_id, root, geom_type, geom_pos, geom_rot, geom_size, o, d, best)
+
+
+@wp.func
+def trace_binned(
+    geom_type: wp.array(dtype=wp.int32),
+    geom_pos: wp.array(dtype=wp.vec3),
+    geom_rot: wp.array(dtype=wp.mat33),
+    geom_size: wp.array(dtype=wp.vec3),
+    tile_count: wp.array2d(dtype=wp.int32),
+    tile_geom: wp.array3d(dtype=wp.int32),
+    tile_zmin: wp.array3d(dtype=float),
+    env: int,
+    tile: int,
+    o: wp.vec3,
+    d: wp.vec3,
+    best: float,
+) -> float:
+    """Nearest hit (< best) among the geoms of the ray's screen tile (``envs/screen_bins.py``),
+    walked in ascending nearest depth and left at the first one that cannot beat ``best``."""
+    for k in range(tile_count[env, tile]):
+        if tile_zmin[env, tile, k] >= best:
+            break
+        i = tile_geom[env, tile, k]
+        t = ray_geom(geom_type[i], geom_pos[i], geom_rot[i], geom_size[i], o, d)
+        if t >= 0.0 and t < best:
+            best = t
     return best
 
 
-def _make_depth_kernel(with_triangles: bool):
-    """The z-depth kernel, with or without the triangle query (one source, two compiled forms:
-    for scenes without triangles, i.e. forests, the inlined mesh traversal would cost registers,
-    hence GPU occupancy, for nothing)."""
+def _make_depth_kernel(with_triangles: bool, binned: bool):
+    """The z-depth kernel in its four compiled forms (one source): with or without the triangle
+    query (for scenes without triangles, i.e. forests, the inlined mesh traversal would cost
+    registers, hence GPU occupancy, for nothing), and with the analytic geoms found through the
+    screen bins (falling back to the BVH in overflowed tiles) or through the BVH alone."""
 
     @wp.kernel
     def depth_kernel(
@@ -270,6 +329,12 @@ def _make_depth_kernel(with_triangles: bool):
         geom_rot: wp.array(dtype=wp.mat33),
         geom_size: wp.array(dtype=wp.vec3),
         plane_idx: wp.array2d(dtype=wp.int32),
+        tile_count: wp.array2d(dtype=wp.int32),
+        tile_geom: wp.array3d(dtype=wp.int32),
+        tile_zmin: wp.array3d(dtype=float),
+        bin_w: int,
+        bin_h: int,
+        tiles_x: int,
         cam_pos: wp.array(dtype=wp.vec3),
         cam_quat: wp.array(dtype=wp.vec4),
         fx: float,
@@ -283,12 +348,23 @@ def _make_depth_kernel(with_triangles: bool):
         # Out:
         depth: wp.array3d(dtype=float),
     ):
-        """Analytic geoms (grouped BVH + planes), then the env's part of the grouped wp.Mesh."""
+        """Planes, the analytic geoms (screen bins or grouped BVH), then the env's triangles."""
         env, p = wp.tid()
         px = pixel_of(p, depth.shape[2], tile_w, tile_h)
         o = cam_pos[env]
         d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
-        best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
+        best = far
+        if wp.static(binned):
+            tile = (px[0] / bin_h) * tiles_x + px[1] / bin_w
+            best = trace_planes(geom_pos, geom_rot, geom_size, plane_idx, env, o, d, best)
+            if tile_count[env, tile] >= 0:
+                best = trace_binned(geom_type, geom_pos, geom_rot, geom_size, tile_count, tile_geom, tile_zmin,
+                                    env, tile, o, d, best)
+            else:
+                best = trace_bvh(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, o, d, best)
+        else:
+            best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx,
+                                  env, o, d, far)
         if wp.static(with_triangles):
             if env_root[env, 1] >= 0:
                 hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
@@ -299,8 +375,7 @@ def _make_depth_kernel(with_triangles: bool):
     return depth_kernel
 
 
-depth_kernel = _make_depth_kernel(with_triangles=True)
-depth_analytic_kernel = _make_depth_kernel(with_triangles=False)
+DEPTH_KERNELS = {(tri, binned): _make_depth_kernel(tri, binned) for tri in (False, True) for binned in (False, True)}
 
 
 @wp.kernel
@@ -342,30 +417,53 @@ def torch_stream(device: wp.context.Device):
 TILE = (8, 4)  # pixels per thread tile (w, h): one CUDA warp
 
 
+_NO_BINS: dict = {}
+
+
+def _no_bins(device) -> tuple:
+    """One-element stand-ins for the bin arrays of the BVH-only kernels (never read)."""
+    key = str(device)
+    if key not in _NO_BINS:
+        _NO_BINS[key] = (wp.zeros((1, 1), dtype=wp.int32, device=device),
+                         wp.zeros((1, 1, 1), dtype=wp.int32, device=device),
+                         wp.zeros((1, 1, 1), dtype=float, device=device), 1, 1, 1)
+    return _NO_BINS[key]
+
+
 def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array,
-                 tiled: bool | None = None) -> None:
+                 tiled: bool | None = None, bins=None) -> None:
     """Render z-depth for every env of ``scene`` into ``out`` (N, H, W) float32 metres.
 
     ``cam_pos`` (N,) vec3 and ``cam_quat`` (N,) vec4 (wxyz) are world camera poses;
     ``intrinsics`` = (fx, fy, cx, cy, near, far). Misses read ``far``; hits nearer than ``near``
     read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device, on
     torch's current stream (see :func:`torch_stream`), so it can be captured in a CUDA graph.
-    ``tiled`` (default: when ``TILE`` divides the image) maps threads to pixels tile by tile (see
-    :func:`pixel_of`); the image is the same either way.
+    ``tiled`` (default: on CUDA, when ``TILE`` divides the image) maps threads to pixels tile by
+    tile (see :func:`pixel_of`; on CPU it only costs integer divisions); the image is the same
+    either way. ``bins`` (a :class:`~sacfae.envs.screen_bins.ScreenBins`) first bins the analytic
+    geoms per screen tile and traces through the bins; ``None`` walks the grouped BVH per ray.
+    The image is the same either way.
     """
     fx, fy, cx, cy, near, far = intrinsics
     n, height, width = out.shape
+    w = scene.warp
     if tiled is None:
-        tiled = width % TILE[0] == 0 and height % TILE[1] == 0
+        tiled = w.device.is_cuda and width % TILE[0] == 0 and height % TILE[1] == 0
     if tiled and (width % TILE[0] or height % TILE[1]):
         raise ValueError(f"tiled rendering needs width % {TILE[0]} == 0 and height % {TILE[1]} == 0, "
                          f"got {width}x{height}")
     tile_w, tile_h = TILE if tiled else (0, 0)
-    w = scene.warp
+    if bins is not None:
+        if (bins.width, bins.height) != (width, height):
+            raise ValueError(f"bins were made for {bins.width}x{bins.height} images, out is {width}x{height}")
+        bins.launch(scene, cam_pos, cam_quat, intrinsics)
+        bin_args = (bins.tile_count, bins.tile_geom, bins.tile_zmin, bins.bin_w, bins.bin_h, bins.tiles_x)
+    else:
+        bin_args = _no_bins(w.device)
     inputs = [w.bvh.id, w.mesh_id, w.env_root, w.geom_type, w.geom_pos, w.geom_rot, w.geom_size,
-              w.plane_idx, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy), float(near), float(far),
-              tile_w, tile_h]
-    kernel = depth_kernel if w.mesh is not None else depth_analytic_kernel
+              w.plane_idx, *bin_args, cam_pos, cam_quat, float(fx), float(fy), float(cx), float(cy),
+              float(near), float(far), tile_w, tile_h]
+    kernel = DEPTH_KERNELS[(w.mesh is not None, bins is not None)]
     with torch_stream(w.device):
         wp.launch(kernel, dim=(n, height * width), inputs=inputs, outputs=[out], device=w.device)
 

@@ -65,6 +65,8 @@ class WarpScene:
     geom_pos: wp.array
     geom_rot: wp.array
     geom_size: wp.array
+    geom_lower: wp.array  # world AABBs (the BVH's bounds; the screen bins project them)
+    geom_upper: wp.array
     plane_idx: wp.array
     env_has_tri: wp.array
     env_root: wp.array
@@ -330,6 +332,7 @@ class Scene:
             geom_pos=wp.from_torch(self.geom_pos.view(-1, 3), dtype=vec3),
             geom_rot=wp.from_torch(self.geom_rot.view(-1, 3, 3), dtype=wp.mat33),
             geom_size=wp.from_torch(self.geom_size.view(-1, 3), dtype=vec3),
+            geom_lower=wp.from_torch(self._lowers, dtype=vec3), geom_upper=wp.from_torch(self._uppers, dtype=vec3),
             plane_idx=wp.from_torch(self._plane_idx, dtype=wp.int32),
             env_has_tri=wp.from_torch(self._env_has_tri, dtype=wp.int32),
             env_root=wp.from_torch(self._env_root, dtype=wp.int32),

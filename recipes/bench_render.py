@@ -3,8 +3,10 @@
 Methods, all casting the same 160×120 z-depth rays from level cameras at flight altitude (1.5 m,
 random position in the forest, random yaw):
 
-  (a) warp-bvh   this renderer: analytic primitives in one grouped wp.Bvh (sacfae.envs.DepthCamera;
-                 CUDA-graph replay on GPU)
+  (a) warp-bins  this renderer (sacfae.envs.DepthCamera, its default accel="bins"): per frame, the
+                 analytic primitives are binned by screen tile (envs/screen_bins.py), each ray
+                 tests its tile's depth-sorted list; CUDA-graph replay on GPU
+      warp-bvh   the same camera with accel="bvh": the grouped wp.Bvh walked per ray
   (b) mesh       Aerial-Gym style: each env's forest tessellated into its own wp.Mesh (primitives
                  as triangle meshes of --mesh-segments facets per circle, default 16; the ground
                  as two triangles), wp.mesh_query_ray
@@ -175,7 +177,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--num-envs", default=None, help="comma list; default 1,4,16 (CPU) or 1,64,256,1024,4096")
     parser.add_argument("--densities", default="simple,medium,complex")
-    parser.add_argument("--methods", default="warp-bvh,mesh,brute,mujoco")
+    parser.add_argument("--methods", default="warp-bins,warp-bvh,mesh,brute,mujoco",
+                        help="comma list; x(a) and agree compare with the first of warp-bins / warp-bvh given")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--bvh-constructor", default=None, choices=("sah", "median", "lbvh"),
                         help="Warp BVH builder for (a); default Warp's (CPU sah, CUDA lbvh)")
@@ -209,19 +212,21 @@ def main(argv: list[str] | None = None) -> list[dict]:
         for n in env_counts:
             scene = Scene.forest(n, density=density, seed=0, device=device, bvh_constructor=args.bvh_constructor)
             half = ForestConfig(density=density).half_extent
-            cam = DepthCamera(scene, width=args.width, height=args.height, validate=False)
+            cams = {m: DepthCamera(scene, width=args.width, height=args.height, validate=False, accel=m[5:])
+                    for m in ("warp-bins", "warp-bvh") if m in methods}
+            cam = next(iter(cams.values()), None) or DepthCamera(scene, width=args.width, height=args.height)
             pos, quat = camera_poses(scene, half)
             out = torch.empty(n, args.height, args.width, device=device)
             wpos, wquat, wout = wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), wp.from_torch(out)
             G = scene.geom_type.shape[1]
             # the baselines map threads to pixels exactly as (a) does (see render.pixel_of)
-            tile = TILE if args.width % TILE[0] == 0 and args.height % TILE[1] == 0 else (0, 0)
+            tile = TILE if device.type == "cuda" and args.width % TILE[0] == 0 and args.height % TILE[1] == 0 else (0, 0)
             results, agree = {}, {}
             ref = None
-            if "warp-bvh" in methods:
-                results["warp-bvh"] = timed(lambda: cam.render(pos, quat, out=out), args.repeats, wp_device, clock)
-                ref = out.clone()
-                agree["warp-bvh"] = 1.0
+            for method, c in cams.items():
+                results[method] = timed(lambda: c.render(pos, quat, out=out), args.repeats, wp_device, clock)
+                agree[method] = agreement(out, ref) if ref is not None else 1.0
+                ref = out.clone() if ref is None else ref
             if "mesh" in methods:
                 meshes = build_meshes(scene, ground_half=half + 100.0, segments=args.mesh_segments)
                 ids = wp.array([m.id for m in meshes], dtype=wp.uint64, device=wp_device)
@@ -244,7 +249,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 agree["brute"] = agreement(out, ref)
             if "mujoco" in methods:
                 results["mujoco"] = bench_mujoco(scene, cam, pos, quat, args.mujoco_sample, args.repeats, clock) * n
-            base = results.get("warp-bvh")
+            base = next(iter(results.values())) if cams else None
             for method, sec in results.items():
                 rays = n * args.width * args.height / sec
                 ratio = sec / base if base else float("nan")

@@ -73,3 +73,17 @@ def test_host_built_bvh_on_cuda_recaptures_after_set_geoms():
     assert gpu.version == version + 1  # new tree id: the camera re-captures its graph
     out = cam.render(pos.cuda(), quat.cuda())
     assert close_fraction(out[ids], DepthCamera(other).render(pos.cuda(), quat.cuda())[ids]) >= 0.999
+
+
+def test_bins_match_bvh_on_cuda_with_tumbling_cameras():
+    from test_screen_bins import tumbling_poses
+
+    for density in ("simple", "complex"):
+        gpu = Scene.forest(64, density, seed=4, device="cuda")
+        pos, quat = tumbling_poses(Scene.forest(64, density, seed=4), 1, inside=8)
+        a = DepthCamera(gpu).render(pos.cuda(), quat.cuda())
+        b = DepthCamera(gpu, accel="bvh").render(pos.cuda(), quat.cuda())
+        small = DepthCamera(gpu, bin_capacity=2)
+        c = small.render(pos.cuda(), quat.cuda())
+        assert small.bins.overflow_fraction() > 0.0
+        assert close_fraction(a, b) == 1.0 and close_fraction(c, b) == 1.0

@@ -5,22 +5,24 @@ the same property here, in the default suite: nothing in the launch reads back t
 allocates, and ``Scene.set_geoms`` keeps every captured buffer and handle valid.
 """
 
+import pytest
 import torch
 import warp as wp
 
 from sacfae.envs import DepthCamera, Scene, render
 
 
-def test_captured_launch_replays_new_poses_and_set_geoms():
+@pytest.mark.parametrize("accel", ["bins", "bvh"])
+def test_captured_launch_replays_new_poses_and_set_geoms(accel):
     scene = Scene.forest(3, "simple", seed=0)
-    cam = DepthCamera(scene)
+    cam = DepthCamera(scene, accel=accel)
     pos = torch.tensor([[0.0, 0.0, 1.5], [3.0, 1.0, 1.5], [-4.0, 2.0, 1.0]])
     quat = torch.tensor([[1.0, 0.0, 0.0, 0.0]] * 3)
     buf = torch.empty(3, cam.height, cam.width)
     args = (wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), cam.intrinsics, wp.from_torch(buf))
-    render.launch_depth(scene, *args)  # load the module outside the capture
+    render.launch_depth(scene, *args, bins=cam.bins)  # load the modules outside the capture
     wp.capture_begin(device="cpu")
-    render.launch_depth(scene, *args)
+    render.launch_depth(scene, *args, bins=cam.bins)
     graph = wp.capture_end(device="cpu")
 
     pos[0, 0] = 6.0
