@@ -13,6 +13,8 @@ Design (one concern per file; data flows top to bottom)::
                    owns the Warp acceleration structures (grouped BVH, grouped mesh)
     render.py      Warp ray-casting kernels (module level, # In: / # Out:) and the depth launcher;
                    per-geom-type ray maths in @wp.func, matching MuJoCo's mj_ray
+    screen_bins.py per-frame screen-space bins: which geoms each image tile can see, sorted by
+                   depth (the camera's first-level acceleration; BVH fallback in full tiles)
     clearance.py   clearance kernel + launcher: distance from N points to the nearest surface
     camera.py      DepthCamera: intrinsics (SPEC §2), mounting, poses (N,3)+(N,4 wxyz) ->
                    depth (N,H,W) float32 metres; preallocated buffers, CUDA-graph capture

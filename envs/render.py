@@ -12,14 +12,17 @@ geom reports the distance to where it leaves it; planes are one-sided (hit only 
 side) and finite where ``size[0]``/``size[1]`` > 0; tangent rays miss. The camera casts the
 un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (SPEC §2).
 
-Acceleration: the analytic primitives of all envs live in ONE grouped ``wp.Bvh`` (group = env
-index); a ray starts at its env's group root and shrinks ``max_dist`` to the best hit so far, so
-cost grows sub-linearly with the obstacle count (CPU: 44 -> 390 geoms per env costs 2.3x, not 9x;
-see ``recipes/bench_render.py``). Planes are infinite, so they sit outside the BVH
-in a short per-env list. Meshes and height fields are world-frame triangles in a grouped
-``wp.Mesh`` (ray queries) plus a grouped triangle ``wp.Bvh`` (clearance queries, because
+Acceleration, two levels: (1) per frame, screen-space bins (``envs/screen_bins.py``): each
+camera's tiles list the analytic primitives that can be hit there, sorted by nearest depth, and a
+ray tests its tile's list with an early exit (``trace_binned``); (2) the analytic primitives of
+all envs in ONE grouped ``wp.Bvh`` (group = env index): a ray starts at its env's group root and
+shrinks ``max_dist`` to the best hit so far (``trace_bvh``). Level 2 serves tiles whose list
+overflowed, the ``accel="bvh"`` camera, and the clearance query. Both give the same image bit for
+bit (same ray maths; tests/test_screen_bins.py). Planes are infinite, so they sit outside both in
+a short per-env list. Meshes and height fields are world-frame triangles in a grouped ``wp.Mesh``
+(ray queries) plus a grouped triangle ``wp.Bvh`` (clearance queries, because
 ``wp.mesh_query_point`` cannot start at a group root). Group roots are looked up once per
-(re)build (:func:`launch_group_roots`), not per ray.
+(re)build (:func:`launch_group_roots`), not per ray. Figures: ``recipes/bench_render.py``.
 """
 
 from __future__ import annotations
