@@ -128,22 +128,32 @@ def agreement(out: torch.Tensor, ref: torch.Tensor | None) -> float:
     return (torch.abs(out - ref) <= torch.clamp(0.01 * ref, min=1e-3)).float().mean().item()
 
 
-def build_meshes(scene: Scene, ground_half: float, segments: int) -> list[wp.Mesh]:
+def build_meshes(scene: Scene, ground_half: float, segments: int, chunk: int = 256) -> list[wp.Mesh]:
     """One wp.Mesh per env (Aerial Gym keeps one mesh per env and indexes them by id).
 
-    Tessellated env by env so that 4096 complex forests (~50 k triangles each) never sit in
-    memory twice; the infinite ground plane becomes a square of half-side ``ground_half``.
+    Tessellated ``chunk`` envs at a time (one batched call each, so 4096 forests cost a few
+    torch calls, not 4096; and 4096 complex forests, ~50 k triangles each, never sit in memory
+    at once); the infinite ground plane becomes a square of half-side ``ground_half``.
     """
     h = ground_half
     ground = torch.tensor([[[-h, -h, 0], [h, -h, 0], [h, h, 0]], [[-h, -h, 0], [h, h, 0], [-h, h, 0]]],
                           device=scene.device)
+    N, G = scene.geom_type.shape
     meshes = []
-    for e in range(scene.num_envs):
-        tris, _ = primitive_triangles(scene.geom_type[e], scene.geom_pos[e], scene.geom_rot[e], scene.geom_size[e],
-                                      segments=segments)
-        pts = torch.cat([tris, ground]).reshape(-1, 3).contiguous()
-        idx = torch.arange(pts.shape[0], dtype=torch.int32, device=scene.device)
-        meshes.append(wp.Mesh(points=wp.from_torch(pts, dtype=wp.vec3), indices=wp.from_torch(idx, dtype=wp.int32)))
+    for start in range(0, N, chunk):
+        stop = min(N, start + chunk)
+        tris, gidx = primitive_triangles(scene.geom_type[start:stop].reshape(-1), scene.geom_pos[start:stop].reshape(-1, 3),
+                                         scene.geom_rot[start:stop].reshape(-1, 3, 3),
+                                         scene.geom_size[start:stop].reshape(-1, 3), segments=segments)
+        env = torch.div(gidx, G, rounding_mode="floor")
+        order = torch.argsort(env, stable=True)
+        tris, env = tris[order], env[order]
+        counts = torch.bincount(env, minlength=stop - start).tolist()
+        for e, part in enumerate(torch.split(tris, counts)):
+            pts = torch.cat([part, ground]).reshape(-1, 3).contiguous()
+            idx = torch.arange(pts.shape[0], dtype=torch.int32, device=scene.device)
+            meshes.append(wp.Mesh(points=wp.from_torch(pts, dtype=wp.vec3), indices=wp.from_torch(idx, dtype=wp.int32)))
+        del tris, env, order
     return meshes
 
 
