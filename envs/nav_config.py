@@ -65,6 +65,9 @@ class NavConfig:
     """Nearest valid depth (m); closer hits read ``near``."""
     far: float = 15.0
     """Farthest valid depth (m), misses read ``far``; the network sees depth / far in [0, 1]."""
+    render_accel: str = "bins"
+    """How the depth camera finds obstacles: "bins" (per-frame screen-space bins, the fast
+    default) or "bvh" (the grouped BVH per ray). Same images; see ``sacfae.envs.DepthCamera``."""
     depth_noise_variance: float = 0.1
     """Variance (m²) of the additive Gaussian depth noise (paper §4.1); 0 turns it off."""
     depth_noise_range_std_ratio: float = 0.0
@@ -144,6 +147,8 @@ class NavConfig:
                 raise ValueError(f"NavConfig.{name} must be a finite number >= 0, got {value!r}")
         if self.initial_yaw not in INITIAL_YAWS:
             raise ValueError(f"NavConfig.initial_yaw must be one of {list(INITIAL_YAWS)}, got {self.initial_yaw!r}")
+        if self.render_accel not in ("bins", "bvh"):
+            raise ValueError(f"NavConfig.render_accel must be one of ('bins', 'bvh'), got {self.render_accel!r}")
         if not 0.0 < self.hfov_deg < 180.0:
             raise ValueError(f"NavConfig.hfov_deg must be in (0, 180), got {self.hfov_deg!r}")
         if not self.near < self.far:

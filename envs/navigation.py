@@ -202,7 +202,7 @@ class ForestNavEnv(EnvBase):
         # validate=False: the poses come from the dynamics of checked actions (no per-step sync).
         self.noise = GaussianNoise(noise) if noisy else None
         self.camera = DepthCamera(self.scene, width=cfg.width, height=cfg.height, hfov_deg=cfg.hfov_deg,
-                                  near=cfg.near, far=cfg.far, noise=None, validate=False)
+                                  near=cfg.near, far=cfg.far, noise=None, validate=False, accel=cfg.render_accel)
         self._half_hfov, self._half_vfov = camera_half_fovs(cfg.width, cfg.height, self.camera.fx, self.camera.fy)
         self._depth_buf = torch.empty(self.num_envs, cfg.height, cfg.width, device=self.device)
 

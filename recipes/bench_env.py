@@ -31,6 +31,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=20, help="timed steps per repeat")
     p.add_argument("--warmup", type=int, default=4)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--accel", nargs="+", default=["bins"], choices=["bins", "bvh"],
+                   help="depth camera acceleration(s) to time, side by side (NavConfig.render_accel)")
     p.add_argument("--no-validate", action="store_true",
                    help="validate_actions=False (no per-step host sync for the action check)")
     return p.parse_args(argv)
@@ -41,9 +43,9 @@ def sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def bench_one(n: int, args) -> dict:
+def bench_one(n: int, args, accel: str = "bins") -> dict:
     env = ForestNavEnv(num_envs=n, density=args.density, device=args.device, seed=0,
-                       validate_actions=not args.no_validate)
+                       validate_actions=not args.no_validate, render_accel=accel)
     dev = env.device
     gen = torch.Generator(device=dev).manual_seed(0)
     td = env.reset()
@@ -79,7 +81,7 @@ def bench_one(n: int, args) -> dict:
         sync(dev)
         render_times.append(time.perf_counter() - t0)
     t = statistics.median(times)
-    return {"N": n, "steps_per_s": n * args.steps / t, "ms_per_step": 1e3 * t / args.steps,
+    return {"N": n, "accel": accel, "steps_per_s": n * args.steps / t, "ms_per_step": 1e3 * t / args.steps,
             "reset_share": statistics.median(resets),
             "render_fps": n * args.steps / statistics.median(render_times)}
 
@@ -90,11 +92,11 @@ def main(argv=None) -> None:
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else f"CPU ({torch.get_num_threads()} threads)"
     print(f"ForestNavEnv throughput on {name}, density {args.density}, {args.steps} steps x "
           f"{args.repeats} repeats (median), validate_actions={not args.no_validate}")
-    rows = [bench_one(n, args) for n in args.sizes]
-    print("| N | env-steps/s | ms / batched step | steps with a reset | render only (frames/s) |")
-    print("|---:|---:|---:|---:|---:|")
+    rows = [bench_one(n, args, accel) for n in args.sizes for accel in args.accel]
+    print("| N | camera accel | env-steps/s | ms / batched step | steps with a reset | render only (frames/s) |")
+    print("|---:|---|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['N']} | {r['steps_per_s']:,.0f} | {r['ms_per_step']:.2f} | {r['reset_share']:.0%} | "
+        print(f"| {r['N']} | {r['accel']} | {r['steps_per_s']:,.0f} | {r['ms_per_step']:.2f} | {r['reset_share']:.0%} | "
               f"{r['render_fps']:,.0f} |")
 
 

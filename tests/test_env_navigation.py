@@ -227,6 +227,8 @@ def test_config_keys_and_presets_checked():
         ForestNavEnv(num_envs=1, preset="fast")
     with pytest.raises(ValueError, match="initial_yaw"):
         NavConfig(initial_yaw="north")
+    with pytest.raises(ValueError, match=r"render_accel must be one of \('bins', 'bvh'\), got 'grid'"):
+        NavConfig(render_accel="grid")
     with pytest.raises(ValueError, match="unknown forest density"):
         ForestNavEnv(num_envs=1, density="dense")
     with pytest.raises(ValueError, match="unknown ForestConfig key.*'radius'.*accepted.*half_extent"):
@@ -299,3 +301,15 @@ def test_goals_on_circle_clear_of_obstacles():
     torch.testing.assert_close(goal[:, :2].norm(dim=-1), torch.full((8,), 20.0))
     torch.testing.assert_close(goal[:, 2], torch.full((8,), env.config.altitude))
     assert (env.scene.clearance(goal.contiguous()) >= 1.5).all()
+
+
+def test_camera_acceleration_does_not_change_the_episode():
+    """render_accel only changes how the camera finds obstacles: same observations, same rewards."""
+    envs = [ForestNavEnv(num_envs=3, density="medium", seed=5, render_accel=a) for a in ("bins", "bvh")]
+    assert [e.camera.accel for e in envs] == ["bins", "bvh"]
+    tds = [e.reset() for e in envs]
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(6):
+        action = torch.rand(3, 4, generator=gen) * 2 - 1
+        tds = [step(e, td, action) for e, td in zip(envs, tds)]
+        assert torch.equal(tds[0]["depth"], tds[1]["depth"]) and torch.equal(tds[0]["reward"], tds[1]["reward"])
