@@ -10,13 +10,17 @@ Hot path: loss terms are accumulated on the device; values reach the host once p
 A checkpoint is written only right after a log row, so ``resume`` truncates the CSV to the
 checkpoint's round and continues with no lost or duplicated rows. The policy of the best greedy
 evaluation is also kept (``best_policy.pt``; SAC's last policy is not always its best). A Ctrl-C
-loses at most the rounds since the last checkpoint. The replay is not checkpointed:
-a resumed run refills it before updating again.
+(SIGINT) lets the current round finish, then logs a row, writes a checkpoint and returns (the
+summary says ``interrupted``), so ``--resume`` loses nothing; a second Ctrl-C stops at once, and
+then at most the rounds since the last checkpoint are lost. The replay is not checkpointed (the
+paper's 25,600 transitions are ~3.9 GB): a resumed run refills it before updating again.
 """
 
 from __future__ import annotations
 
 import contextlib
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -169,7 +173,34 @@ class Trainer:
         return summarize(greedy_rollout(self.eval_env, self.policy, self.cfg.train.eval_episodes))
 
     # ------------------------------------------------------------------ loop
+    _stop_requested = False
+
+    @contextlib.contextmanager
+    def _graceful_interrupt(self):
+        """While running: the first SIGINT asks the loop to stop after this round (with a
+        checkpoint); a second one raises KeyboardInterrupt as usual. Main thread only."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum, frame):
+            if self._stop_requested:
+                raise KeyboardInterrupt
+            self._stop_requested = True
+            tqdm.write("interrupt: finishing this round, then a checkpoint (Ctrl-C again to stop now)")
+
+        previous = signal.signal(signal.SIGINT, handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
     def run(self) -> dict:
+        self._stop_requested = False
+        with self._graceful_interrupt():
+            return self._run()
+
+    def _run(self) -> dict:
         cfg, c = self.cfg, self.counters
         tc, oc = cfg.train, cfg.optim
         window: list[dict] = []  # episodes since the last log row
@@ -214,8 +245,9 @@ class Trainer:
                 return every > 0 and c["episodes"] // every > episodes_before // every
 
             done = c["episodes"] >= tc.episodes
+            stop = self._stop_requested
             do_eval = self.eval_env is not None and (crossed(tc.eval_every) or done)
-            do_ckpt = crossed(tc.checkpoint_every) or done
+            do_ckpt = crossed(tc.checkpoint_every) or done or stop
             if do_eval or do_ckpt or c["rounds"] % tc.log_every == 0:
                 row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}
                 row["train/replay_size"] = float(len(self.replay))
@@ -249,10 +281,13 @@ class Trainer:
                 s = summarize(recent)
                 bar.set_postfix(sr=f"{s['success_rate']:.2f}", ret=f"{s['return']:.1f}",
                                 upd=c["updates"], refresh=False)
+            if stop:
+                break
         bar.close()
         self.logger.close()
         png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
         return {"folder": str(self.folder), "counters": dict(c), "eval": last_eval,
+                "interrupted": c["episodes"] < tc.episodes,
                 "best_eval": {"success_rate": self.best_eval[0], "return": self.best_eval[1]},
                 "learning_curve": str(png)}
 
@@ -273,3 +308,6 @@ def print_summary(summary: dict) -> None:
         print(f"best greedy eval: success {best['success_rate']:.2f}, return "
               f"{best['return']:.1f} (policy in {summary['folder']}/{BEST_POLICY})")
     print(f"learning curve: {summary['learning_curve']}")
+    if summary.get("interrupted"):
+        print(f"interrupted: checkpoint written at round {c['rounds']}; continue with "
+              f"--resume {summary['folder']}")

@@ -85,3 +85,40 @@ def test_resume_refuses_config_changes(tmp_path, capsys):
     assert "keeps the run's config" in capsys.readouterr().err
     cfg, folder, resume = parse_train_args(["--resume", str(tmp_path), "--episodes", "9"])
     assert resume and folder == tmp_path and cfg.train.episodes == 9 and cfg.preset == "smoke"
+
+
+def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys):
+    """The first SIGINT stops the run after its round with a log row and a checkpoint that agree;
+    --resume then carries on to the end."""
+    import os
+    import signal
+
+    from sacfae.collect import BatchCollector
+
+    calls = []
+    original = BatchCollector.collect
+
+    def collect_then_interrupt(self, *args, **kwargs):
+        calls.append(1)
+        out = original(self, *args, **kwargs)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # as a Ctrl-C would, mid-round
+        return out
+
+    monkeypatch.setattr(BatchCollector, "collect", collect_then_interrupt)
+    out = tmp_path / "run"
+    summary = recipe().main(["--preset", "smoke", "--output", str(out), "--device", "cpu", "--episodes", "12"])
+    assert summary["interrupted"] and summary["counters"]["rounds"] == 2
+    printed = capsys.readouterr()
+    assert "finishing this round" in printed.out + printed.err
+    rows = read_csv(out / "progress.csv")
+    ckpt = load_checkpoint(out)["counters"]
+    assert ckpt["rounds"] == rows[-1]["train/rounds"] == 2
+    assert ckpt["episodes"] == rows[-1]["train/episodes"] == summary["counters"]["episodes"] < 12
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+
+    monkeypatch.setattr(BatchCollector, "collect", original)
+    assert train_main(["--resume", str(out)]) == 0
+    rows = read_csv(out / "progress.csv")
+    assert [r["train/rounds"] for r in rows] == list(range(1, len(rows) + 1))
+    assert rows[-1]["train/episodes"] >= 12
