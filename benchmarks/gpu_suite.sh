@@ -14,7 +14,7 @@ for p in $parts; do
     tests)   timeout 200 python3 -m pytest -q -m gpu -p no:cacheprovider 2>&1 | tee "$out/gpu_tests.log" | tail -15 ;;
     render)  timeout 300 python3 recipes/bench_render.py --device cuda --num-envs 1,256,1024,4096 \
                --csv "$out/bench_render.csv" 2>&1 | tee "$out/bench_render.log" ;;
-    env)     timeout 200 python3 recipes/bench_env.py --device cuda --sizes 256 1024 4096 --steps 100 \
+    env)     timeout 200 python3 recipes/bench_env.py --device cuda --sizes 256 1024 4096 --steps 100 --accel bins bvh \
                --no-validate 2>&1 | tee "$out/bench_env.log" ;;
     update)  timeout 300 python3 recipes/bench_update.py --device cuda --variants all 2>&1 | tee "$out/bench_update.log" ;;
     modules) timeout 120 python3 recipes/bench_modules.py --device cuda --batch-sizes 1 256 2>&1 | tee "$out/bench_modules.log" ;;
