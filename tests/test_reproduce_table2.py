@@ -1,0 +1,66 @@
+"""recipes/reproduce_table2.py on the smoke preset: train -> evaluate -> compare, then the same
+command continues (finished stages kept, a longer budget resumes the runs), and bad flags."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from sacfae.checkpoint import load_checkpoint
+
+RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "reproduce_table2.py"
+
+
+def recipe():
+    spec = importlib.util.spec_from_file_location("reproduce_table2", RECIPE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_pipeline_then_continue(tmp_path, capsys):
+    out = tmp_path / "t2"
+    argv = ["--preset", "smoke", "--encoders", "cnn", "--scenes", "simple", "--eval-episodes", "1",
+            "--num-envs", "1", "--output", str(out), "--episodes", "2"]
+    table = recipe().main(argv)
+    text = table.read_text()
+    assert "SAC_CNN [cnn_seed0] (ours)" in text and "GoalSeeking (ours)" in text and "SAC_FAE (paper)" in text
+    assert load_checkpoint(out / "cnn_seed0")["counters"]["episodes"] >= 2
+    # the controller flew the env the checkpoint is evaluated in (smoke: 32x24 images, short episodes)
+    goal = json.loads((out / "eval_goal" / "metrics.json").read_text())["config"]["nav_config"]
+    trained = json.loads((out / "cnn_seed0" / "config.json").read_text())["env"]
+    assert goal["width"] == trained["options"]["width"] and goal["max_steps"] == trained["max_steps"]
+    assert "different episode sets" not in capsys.readouterr().err
+
+    recipe().main(argv)  # same command: everything kept
+    printed = capsys.readouterr().out
+    assert "train" in printed and "finished earlier, kept" in printed and "sacfae-train --preset" not in printed
+
+    (out / "eval_cnn_seed0" / "metrics.json").unlink()
+    recipe().main([*argv[:-1], "4"])  # a larger budget: the run resumes, its evaluation is redone
+    printed = capsys.readouterr().out
+    assert f"sacfae-train --resume {out / 'cnn_seed0'}" in printed and "--episodes 4" in printed
+    assert load_checkpoint(out / "cnn_seed0")["counters"]["episodes"] >= 4
+    assert (out / "eval_cnn_seed0" / "metrics.json").exists()
+
+
+def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "plan"
+    recipe().main(["--dry-run", "--output", str(out), "--seeds", "0,1", "--device", "cuda", "--policy", "best"])
+    printed = capsys.readouterr().out
+    assert not out.exists()
+    assert printed.count("sacfae-train --preset paper") == 8  # 4 encoders x 2 seeds
+    assert f"--checkpoint {out / 'vit_seed1' / 'best_policy.pt'}" in printed
+    assert "--policy goal" in printed and "--compare" in printed
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--encoders", "fae,resnet"], "unknown ['resnet']; accepted: fae"),
+    (["--seeds", "a"], "--seeds must be a comma list of integers"),
+    (["--eval-episodes", "0"], "--eval-episodes must be >= 1"),
+])
+def test_bad_flags(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        recipe().parse_args(argv)
+    assert message in capsys.readouterr().err
