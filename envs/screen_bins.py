@@ -11,16 +11,19 @@ coordinate, SPEC §2). The rays of a tile test the same short list, so this also
 threads of a CUDA warp coherent.
 
 Exactness (nothing is culled that a ray could hit):
-  - a geom whose AABB reaches to or behind the camera plane (``zmin <= ZMIN_EPS``: the camera
-    is inside it, or it wraps around the camera) is listed in every tile;
   - a geom entirely behind the camera or beyond ``far`` is listed nowhere (such hits are
     never reported: ``t >= 0`` is needed and hits at ``t >= far`` read ``far``);
-  - otherwise the AABB lies in front of the camera, so the projection of every point inside it
-    lies in the bounding rectangle of its eight projected corners; that rectangle is widened by
-    ``MARGIN_PX`` pixels against round-off before it is mapped to tiles;
+  - a hit at ``t < ZMIN_EPS`` lies within ``ZMIN_EPS·|d|max`` of the camera (``|d|max``: the
+    longest pixel ray, un-normalised), so a geom whose AABB comes that close (the camera is in
+    or on it) is listed in every tile;
+  - every other hit has ``ZMIN_EPS <= t < far``, so it lies in the AABB clipped to that depth
+    slab: a convex polytope in front of the camera, whose projection lies in the bounding
+    rectangle of its projected vertices (the corners inside the slab and the crossings of the
+    box's 12 edges with the slab's planes); that rectangle is widened by ``MARGIN_PX`` pixels
+    against round-off before it is mapped to tiles;
   - a tile whose list would hold more than ``capacity`` geoms is marked ``-1`` and its rays
-    fall back to the grouped BVH walk (``render.trace_analytic``), so capacity costs speed,
-    never correctness.
+    fall back to the grouped BVH walk (``render.trace_bvh``), so capacity costs speed, never
+    correctness.
 
 Planes are not binned (they are infinite; the ray kernel tests them first), nor are triangle
 meshes (their own ``wp.Mesh`` query follows). Data flow per frame::
@@ -36,7 +39,8 @@ import warp as wp
 
 from . import render
 
-# A geom whose AABB comes nearer than this (metres along the optical axis) is listed everywhere.
+# Near side of the depth slab the AABBs are clipped to (metres along the optical axis); geoms
+# within ZMIN_EPS·|d|max of the camera are listed in every tile instead.
 ZMIN_EPS = wp.constant(1.0e-4)
 # Widening of the projected rectangle (pixels), against float round-off of the projection.
 MARGIN_PX = wp.constant(1.0)
