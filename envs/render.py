@@ -266,29 +266,6 @@ def trace_bvh(
 
 
 @wp.func
-def trace_analytic(
-    bvh_id: wp.uint64,
-    root: int,
-    geom_type: wp.array(dtype=wp.int32),
-    geom_pos: wp.array(dtype=wp.vec3),
-    geom_rot: wp.array(dtype=wp.mat33),
-    geom_size: wp.array(dtype=wp.vec3),
-    plane_idx: wp.array2d(dtype=wp.int32),
-    env: int,
-    o: wp.vec3,
-    d: wp.vec3,
-    far: float,
-) -> float:
-    """Nearest hit (ray parameter, < far) among an env's planes and BVH primitives, else far.
-
-    Planes go first: the ground bounds most downward rays early, so the BVH walk then prunes
-    every node behind it.
-    """
-    best = trace_planes(geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
-    return trace_bvh(bvh_id, root, geom_type, geom_pos, geom_rot, geom_size, o, d, best)
-
-
-@wp.func
 def trace_binned(
     geom_type: wp.array(dtype=wp.int32),
     geom_pos: wp.array(dtype=wp.vec3),
@@ -356,18 +333,17 @@ def _make_depth_kernel(with_triangles: bool, binned: bool):
         px = pixel_of(p, depth.shape[2], tile_w, tile_h)
         o = cam_pos[env]
         d = camera_ray(cam_quat[env], px[1], px[0], fx, fy, cx, cy)
-        best = far
+        # planes first: the ground bounds most downward rays early, so what follows prunes more
+        best = trace_planes(geom_pos, geom_rot, geom_size, plane_idx, env, o, d, far)
         if wp.static(binned):
             tile = (px[0] / bin_h) * tiles_x + px[1] / bin_w
-            best = trace_planes(geom_pos, geom_rot, geom_size, plane_idx, env, o, d, best)
             if tile_count[env, tile] >= 0:
                 best = trace_binned(geom_type, geom_pos, geom_rot, geom_size, tile_count, tile_geom, tile_zmin,
                                     env, tile, o, d, best)
-            else:
+            else:  # the tile overflowed its capacity: walk the BVH
                 best = trace_bvh(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, o, d, best)
         else:
-            best = trace_analytic(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, plane_idx,
-                                  env, o, d, far)
+            best = trace_bvh(bvh_id, env_root[env, 0], geom_type, geom_pos, geom_rot, geom_size, o, d, best)
         if wp.static(with_triangles):
             if env_root[env, 1] >= 0:
                 hit = wp.mesh_query_ray(mesh_id, o, d, best, env_root[env, 1])
