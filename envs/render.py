@@ -409,6 +409,13 @@ def _no_bins(device) -> tuple:
     return _NO_BINS[key]
 
 
+def thread_tile(device: wp.context.Device, width: int, height: int) -> tuple[int, int]:
+    """The (tile_w, tile_h) that :func:`launch_depth` maps threads to pixels with by default:
+    ``TILE`` on CUDA when it divides the image, else (0, 0) (row by row; on CPU the tiling only
+    costs integer divisions). Baselines that must trace rays in the same order use this too."""
+    return TILE if device.is_cuda and width % TILE[0] == 0 and height % TILE[1] == 0 else (0, 0)
+
+
 def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple, out: wp.array,
                  tiled: bool | None = None, bins=None) -> None:
     """Render z-depth for every env of ``scene`` into ``out`` (N, H, W) float32 metres.
@@ -417,9 +424,8 @@ def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple
     ``intrinsics`` = (fx, fy, cx, cy, near, far). Misses read ``far``; hits nearer than ``near``
     read ``near`` (and occlude what lies behind them). Launches on ``scene``'s Warp device, on
     torch's current stream (see :func:`torch_stream`), so it can be captured in a CUDA graph.
-    ``tiled`` (default: on CUDA, when ``TILE`` divides the image) maps threads to pixels tile by
-    tile (see :func:`pixel_of`; on CPU it only costs integer divisions); the image is the same
-    either way. ``bins`` (a :class:`~sacfae.envs.screen_bins.ScreenBins`) first bins the analytic
+    ``tiled`` (default: :func:`thread_tile`) maps threads to pixels tile by tile (see
+    :func:`pixel_of`). ``bins`` (a :class:`~sacfae.envs.screen_bins.ScreenBins`) first bins the analytic
     geoms per screen tile and traces through the bins; ``None`` walks the grouped BVH per ray.
     The image is the same either way.
     """
@@ -427,7 +433,7 @@ def launch_depth(scene, cam_pos: wp.array, cam_quat: wp.array, intrinsics: tuple
     n, height, width = out.shape
     w = scene.warp
     if tiled is None:
-        tiled = w.device.is_cuda and width % TILE[0] == 0 and height % TILE[1] == 0
+        tiled = thread_tile(w.device, width, height) != (0, 0)
     if tiled and (width % TILE[0] or height % TILE[1]):
         raise ValueError(f"tiled rendering needs width % {TILE[0]} == 0 and height % {TILE[1]} == 0, "
                          f"got {width}x{height}")

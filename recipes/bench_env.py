@@ -21,6 +21,7 @@ import time
 import torch
 
 from sacfae.envs import ForestNavEnv
+from sacfae.envs.camera import ACCELS
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -31,7 +32,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=20, help="timed steps per repeat")
     p.add_argument("--warmup", type=int, default=4)
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--accel", nargs="+", default=["bins"], choices=["bins", "bvh"],
+    p.add_argument("--accel", nargs="+", default=["bins"], choices=ACCELS,
                    help="depth camera acceleration(s) to time, side by side (NavConfig.render_accel)")
     p.add_argument("--no-validate", action="store_true",
                    help="validate_actions=False (no per-step host sync for the action check)")

@@ -41,7 +41,7 @@ import warp as wp
 from sacfae.envs import DepthCamera, Scene
 from sacfae.envs.forest import ForestConfig
 from sacfae.envs.geometry import quat_to_matrix
-from sacfae.envs.render import GEOM_PLANE, TILE, camera_ray, pixel_of, ray_geom
+from sacfae.envs.render import GEOM_PLANE, camera_ray, pixel_of, ray_geom, thread_tile
 from sacfae.envs.tessellate import primitive_triangles
 
 
@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             wpos, wquat, wout = wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), wp.from_torch(out)
             G = scene.geom_type.shape[1]
             # the baselines map threads to pixels exactly as (a) does (see render.pixel_of)
-            tile = TILE if device.type == "cuda" and args.width % TILE[0] == 0 and args.height % TILE[1] == 0 else (0, 0)
+            tile = thread_tile(wp_device, args.width, args.height)
             results, agree = {}, {}
             ref = None
             for method, c in cams.items():
