@@ -103,8 +103,8 @@ def stages(args) -> list[tuple[str, Path, list[str]]]:
                 train += ["--set", item]
             plan.append(("train", run, train))
             ckpt = run / "best_policy.pt" if args.policy == "best" else run
-            plan.append(("eval", out / f"eval_{encoder}_seed{seed}", evaluation_argv(args, ["--checkpoint", str(ckpt)],
-                                                                                   out / f"eval_{encoder}_seed{seed}")))
+            evaluation = out / f"eval_{encoder}_seed{seed}"
+            plan.append(("eval", evaluation, evaluation_argv(args, ["--checkpoint", str(ckpt)], evaluation)))
     if not args.no_baseline:
         plan.append(("baseline", out / "eval_goal", evaluation_argv(args, ["--policy", "goal"], out / "eval_goal")))
     return plan
