@@ -1,27 +1,27 @@
 """Seeded, vectorised forest generator (SPEC §4, paper §4.4) -> padded geom tensors ``(N, G, ...)``.
 
 A forest is a square of side ``2 * half_extent`` metres centred on home, filled with obstacles of
-four kinds, each made of MuJoCo primitives:
+the kinds of ``envs/forest_config.py`` (its docstring describes the two styles, ``wild`` and
+``sparse``, and how the paper's densities map to counts), each made of MuJoCo primitives:
 
-- ``tree``: a vertical cylinder trunk standing on the ground (z from 0 to its height, taller than
-  the 5 m flight ceiling of SPEC §3) and, with probability ``canopy_probability``, an ellipsoid
-  canopy centred on the trunk top (above the flight ceiling with the defaults);
+- ``tree``: a vertical cylinder trunk standing on the ground, with probability
+  ``canopy_probability`` an ellipsoid canopy centred on the trunk top, and ``branches_per_tree``
+  branch slots, each holding with probability ``branch_probability`` a capsule that leaves the
+  trunk axis at ``branch_height`` (starting inside the bark) at a random azimuth and pitch;
+- ``sapling``: a thin cylinder trunk from the ground to an ellipsoid crown centred on its top;
 - ``bush``: an ellipsoid near the ground at a random yaw, its lower part sunk into the ground;
+- ``leaning``: a capsule whose lower end rests on the ground, tilted from the vertical;
 - ``rock``: an ellipsoid or a box at a uniformly random orientation, partly buried;
 - ``log``: a fallen tree, a capsule lying horizontally on the ground at a random yaw.
 
-Density (paper §4.4 gives 0.1 / 0.5 / 0.9 for simple / medium / complex; SPEC §4 reads these as
-obstacles per 10 m^2) sets the number of obstacles: ``round(density * (2 * half_extent)^2)``,
-split between the kinds by ``kind_fractions`` (largest remainder). The count is *fixed* for a
-config, so the geom count ``G`` is fixed too and a subset of envs can be regenerated in place by
-calling :func:`generate_forest` for those envs only. Obstacles whose footprint would touch a
-keep-out disc (home and, if given, goal) are redrawn up to ``resample_rounds`` times; one still
-touching a disc after that is disabled (all its geoms become ``GEOM_NONE``), so the enabled count
-can be slightly below the nominal one near home/goal. Trees without canopy also leave their canopy
-slot ``GEOM_NONE``.
-
-Geom layout along ``G`` (see :func:`forest_layout`): ``[ground plane?] trunks canopies bushes
-rocks logs``; ``trunks[i]`` and ``canopies[i]`` belong to the same tree.
+The number of obstacles is ``round(density * (2 * half_extent)^2)``, split between the kinds by
+``kind_fractions`` (largest remainder). The count is *fixed* for a config, so the geom count ``G``
+is fixed too and a subset of envs can be regenerated in place by calling :func:`generate_forest`
+for those envs only. Obstacles whose footprint (its horizontal reach, branches included) would
+touch a keep-out disc (home and, if given, goal) are redrawn up to ``resample_rounds`` times; one
+still touching a disc after that is disabled (all its geoms become ``GEOM_NONE``), so the enabled
+count can be slightly below the nominal one near home/goal. Trees without canopy and empty branch
+slots are ``GEOM_NONE`` too. Geom layout along ``G``: ``forest_config.forest_layout``.
 
 Determinism: every draw goes through the passed generator, on the CPU, in an order and with
 shapes that depend only on ``num_envs`` and the config (never on the values drawn), and the
@@ -29,23 +29,29 @@ result is moved to ``device`` at the end. Hence the same CPU generator state giv
 forests on every device. A generator on another device is used once to seed a private CPU
 generator: reproducible, but a CUDA generator and a CPU generator with the same seed give
 different forests (their streams differ) — pass a CPU generator for cross-device equality.
+A kind with no obstacles draws nothing, so the ``sparse`` style draws exactly what the generator
+of earlier releases drew (same forests for the same seed; a test pins them).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import mujoco
 import torch
 
+from .forest_config import (DENSITY_NAMES, FOREST_STYLES, OBSTACLE_KINDS, PAPER_DENSITIES, PARTS, ForestConfig,
+                            forest_geom_count, forest_layout, forest_obstacle_count, forest_obstacle_counts,
+                            style_densities)
 from .geometry import GEOM_NONE, quat_to_matrix, yaw_matrix
 
-DENSITIES = {"simple": 0.01, "medium": 0.05, "complex": 0.09}
-"""Obstacles per m^2 for the paper's three scenes (SPEC §4: paper's values per 10 m^2)."""
+__all__ = ["DENSITIES", "DENSITY_NAMES", "FOREST_STYLES", "OBSTACLE_KINDS", "PAPER_DENSITIES", "PARTS",
+           "ForestConfig", "forest_geom_count", "forest_layout", "forest_obstacle_count",
+           "forest_obstacle_counts", "generate_forest", "style_densities"]
 
-OBSTACLE_KINDS = ("tree", "bush", "rock", "log")
+DENSITIES = style_densities("wild")
+"""Obstacles per m² of the default (``wild``) style's three scenes."""
 
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
@@ -59,139 +65,14 @@ _COLOURS = {
     "ground": (0.36, 0.42, 0.26, 1.0),
     "trunk": (0.40, 0.27, 0.16, 1.0),
     "canopy": (0.20, 0.45, 0.18, 1.0),
+    "branch": (0.35, 0.25, 0.15, 1.0),
+    "crown": (0.27, 0.55, 0.22, 1.0),
     "bush": (0.25, 0.52, 0.20, 1.0),
+    "leaning": (0.48, 0.40, 0.30, 1.0),
     "rock": (0.50, 0.50, 0.48, 1.0),
     "log": (0.45, 0.32, 0.20, 1.0),
 }
 _GROUND_GRID = 1.0  # MuJoCo planes need a positive grid spacing (size[2]); rendering only.
-
-
-def _default_fractions() -> dict[str, float]:
-    return {"tree": 0.6, "bush": 0.2, "rock": 0.1, "log": 0.1}
-
-
-@dataclass
-class ForestConfig:
-    """Parameters of the forest generator; ranges are ``(low, high)`` drawn uniformly."""
-
-    density: str | float = "medium"
-    """Obstacles per m^2: a name in :data:`DENSITIES` or a non-negative number."""
-    half_extent: float = 26.0
-    """Half side (m) of the square forest centred on (0, 0): goal radius 20 m + 6 m margin."""
-    keep_out_radius: float = 2.0
-    """No obstacle footprint comes closer than this (m) to home or goal (horizontal)."""
-    resample_rounds: int = 8
-    """Redraws of an obstacle centre inside a keep-out disc before the obstacle is disabled."""
-    kind_fractions: dict[str, float] = field(default_factory=_default_fractions)
-    """Share of each kind in :data:`OBSTACLE_KINDS`; non-negative, summing to 1 (a missing kind: 0)."""
-    trunk_radius: tuple[float, float] = (0.15, 0.45)
-    """Trunk cylinder radius (m)."""
-    trunk_height: tuple[float, float] = (8.0, 16.0)
-    """Trunk height (m); keep it above the flight ceiling (5 m) so flying over is no way out."""
-    canopy_probability: float = 0.7
-    """Probability that a tree has a canopy ellipsoid on its top."""
-    canopy_radius: tuple[float, float] = (1.0, 2.5)
-    """Horizontal semi-axes (m) of the canopy, drawn independently, at a random yaw."""
-    canopy_half_height: tuple[float, float] = (1.0, 2.0)
-    """Vertical semi-axis (m) of the canopy; its bottom is at trunk height minus this."""
-    bush_radius: tuple[float, float] = (0.4, 1.2)
-    """Horizontal semi-axes (m) of a bush ellipsoid, drawn independently, at a random yaw."""
-    bush_half_height: tuple[float, float] = (0.6, 1.6)
-    """Vertical semi-axis (m) of a bush. With ``bush_emergence`` the tops reach 1-3.2 m, so about
-    half the bushes stand in the default 2 m flight band: undergrowth the camera must see, not only
-    trunks (with bushes below the flight altitude a goal-seeker that ignores the camera succeeded
-    as often as the paper's SAC_FAE)."""
-    bush_emergence: tuple[float, float] = (0.6, 1.0)
-    """Bush centre height as a fraction of its vertical semi-axis (the rest is below ground)."""
-    rock_size: tuple[float, float] = (0.2, 0.8)
-    """Semi-axes / half-sizes (m) of a rock, each drawn independently."""
-    rock_box_fraction: float = 0.5
-    """Probability that a rock is a box (else an ellipsoid)."""
-    rock_emergence: tuple[float, float] = (0.3, 0.8)
-    """Fraction of a rock's vertical extent above the ground."""
-    log_radius: tuple[float, float] = (0.15, 0.35)
-    """Radius (m) of a fallen log (capsule resting on the ground)."""
-    log_half_length: tuple[float, float] = (1.0, 3.0)
-    """Half length (m) of the log's cylindrical part."""
-    ground_plane: bool = True
-    """Put a ground plane (z = 0) as geom 0."""
-    ground_half_size: float = 0.0
-    """Half size (m) of the ground plane; 0 means infinite (MuJoCo plane semantics)."""
-    colour_jitter: float = 0.06
-    """Colour variation between obstacles (brightness +- 2x this, tint +- 0.3x), for MuJoCo's viewer."""
-
-    def __post_init__(self) -> None:
-        _ = self.density_per_m2  # raises on an unknown name or a bad number
-        if not self.half_extent > 0:
-            raise ValueError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
-        for name in ("keep_out_radius", "ground_half_size", "colour_jitter"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not (isinstance(self.resample_rounds, int) and self.resample_rounds >= 0):
-            raise ValueError(f"ForestConfig.resample_rounds must be an int >= 0, got {self.resample_rounds!r}")
-        for name in ("canopy_probability", "rock_box_fraction"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"ForestConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
-        unknown = sorted(set(self.kind_fractions) - set(OBSTACLE_KINDS))
-        if unknown:
-            raise ValueError(f"unknown obstacle kind(s) {unknown} in kind_fractions; accepted: {list(OBSTACLE_KINDS)}")
-        values = list(self.kind_fractions.values())
-        if any(not v >= 0 for v in values) or not math.isclose(sum(values), 1.0, abs_tol=1e-6):
-            raise ValueError(f"kind_fractions must be >= 0 and sum to 1, got {self.kind_fractions!r}")
-        positive = ("trunk_radius", "trunk_height", "canopy_radius", "canopy_half_height", "bush_radius",
-                    "bush_half_height", "rock_size", "log_radius", "log_half_length")
-        unit = ("bush_emergence", "rock_emergence")
-        for name in positive + unit:
-            low, high = getattr(self, name)
-            if not 0 < low <= high or (name in unit and high > 1):
-                bound = "0 < low <= high <= 1" if name in unit else "0 < low <= high"
-                raise ValueError(f"ForestConfig.{name} must satisfy {bound}, got {(low, high)!r}")
-
-    @property
-    def density_per_m2(self) -> float:
-        """The density resolved to obstacles per m^2."""
-        if isinstance(self.density, str):
-            if self.density not in DENSITIES:
-                raise ValueError(f"unknown forest density {self.density!r}; accepted names: {sorted(DENSITIES)} "
-                                 "or a number of obstacles per m^2")
-            return DENSITIES[self.density]
-        value = float(self.density)
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"forest density must be a finite number >= 0 per m^2, got {self.density!r}")
-        return value
-
-
-def forest_obstacle_counts(config: ForestConfig) -> dict[str, int]:
-    """Nominal number of obstacles of each kind: ``round(density * area)`` split by largest remainder."""
-    total = round(config.density_per_m2 * (2.0 * config.half_extent) ** 2)
-    shares = [config.kind_fractions.get(kind, 0.0) * total for kind in OBSTACLE_KINDS]
-    counts = [math.floor(s) for s in shares]
-    by_remainder = sorted(range(len(shares)), key=lambda i: (counts[i] - shares[i], i))
-    for i in by_remainder[: total - sum(counts)]:
-        counts[i] += 1
-    return dict(zip(OBSTACLE_KINDS, counts))
-
-
-def forest_obstacle_count(config: ForestConfig) -> int:
-    """Nominal number of obstacles (before keep-out disabling); a tree counts once."""
-    return sum(forest_obstacle_counts(config).values())
-
-
-def forest_layout(config: ForestConfig) -> dict[str, slice]:
-    """Slices along ``G`` of each part: ``ground`` (maybe empty), ``trunk``, ``canopy``, ``bush``, ``rock``, ``log``."""
-    counts = forest_obstacle_counts(config)
-    sizes = [("ground", int(config.ground_plane)), ("trunk", counts["tree"]), ("canopy", counts["tree"]),
-             ("bush", counts["bush"]), ("rock", counts["rock"]), ("log", counts["log"])]
-    layout, start = {}, 0
-    for part, n in sizes:
-        layout[part] = slice(start, start + n)
-        start += n
-    return layout
-
-
-def forest_geom_count(config: ForestConfig) -> int:
-    """``G``, the fixed number of geom slots per env for this config."""
-    return forest_layout(config)["log"].stop
 
 
 def _uniform(gen: torch.Generator, bounds: tuple[float, float], shape: tuple[int, ...]) -> torch.Tensor:
@@ -221,7 +102,8 @@ def _place(gen, footprint, discs, config):
     """Centres ``(N, n, 2)`` uniform in the square, redrawn while a footprint touches a keep-out disc.
 
     All ``resample_rounds + 1`` candidate rounds are drawn at once (fixed generator consumption);
-    each obstacle takes its first admissible candidate. Returns the centres and an enabled mask.
+    each obstacle takes its first admissible candidate. Returns the centres and an enabled mask
+    (with ``obstacle_fraction < 1`` each obstacle is also kept with that probability).
     """
     num_envs, n = footprint.shape
     rounds = config.resample_rounds + 1
@@ -233,7 +115,10 @@ def _place(gen, footprint, discs, config):
         ok &= dist2 > min_dist2
     first = ok.to(torch.uint8).argmax(dim=0)  # first admissible round (0 if none: masked below)
     xy = xy.gather(0, first[None, :, :, None].expand(1, num_envs, n, 2)).squeeze(0)
-    return xy, ok.any(dim=0)
+    enabled = ok.any(dim=0)
+    if config.obstacle_fraction < 1.0:  # thinned forest (density curricula): drawn only then
+        enabled &= torch.rand((num_envs, n), generator=gen) < config.obstacle_fraction
+    return xy, enabled
 
 
 def _colour(gen, part: str, shape: tuple[int, ...], jitter: float) -> torch.Tensor:
@@ -249,6 +134,19 @@ def _block(geom_type, pos, rot, size, rgba):
             "geom_rgba": rgba}
 
 
+def _pitch_matrix(angle: torch.Tensor) -> torch.Tensor:
+    """Rotation about the local y axis by ``angle``: maps local z to ``(sin a, 0, cos a)``."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    zero, one = torch.zeros_like(angle), torch.ones_like(angle)
+    return torch.stack([torch.stack([c, zero, s], -1), torch.stack([zero, one, zero], -1),
+                        torch.stack([-s, zero, c], -1)], -2)
+
+
+def _axis_matrix(azimuth: torch.Tensor, from_vertical: torch.Tensor) -> torch.Tensor:
+    """World-from-geom rotation whose local z axis points at ``azimuth``, ``from_vertical`` off +z."""
+    return yaw_matrix(azimuth) @ _pitch_matrix(from_vertical)
+
+
 def _trees(gen, shape, discs, config):
     radius = _uniform(gen, config.trunk_radius, shape)
     height = _uniform(gen, config.trunk_height, shape)
@@ -256,7 +154,20 @@ def _trees(gen, shape, discs, config):
     canopy_axes = torch.stack([_uniform(gen, config.canopy_radius, shape), _uniform(gen, config.canopy_radius, shape),
                                _uniform(gen, config.canopy_half_height, shape)], dim=-1)
     canopy_yaw = _uniform(gen, (-math.pi, math.pi), shape)
+    # Branches: (N, n, B) draws; none at all with B = 0 (the sparse style's stream is unchanged).
+    bshape = (*shape, config.branches_per_tree)
+    has_branch = torch.rand(bshape, generator=gen) < config.branch_probability
+    b_radius = _uniform(gen, config.branch_radius, bshape)
+    b_half = _uniform(gen, config.branch_half_length, bshape)
+    b_height = _uniform(gen, config.branch_height, bshape)
+    b_pitch = torch.deg2rad(_uniform(gen, config.branch_pitch_deg, bshape))
+    b_azimuth = _uniform(gen, (-math.pi, math.pi), bshape)
+    has_branch &= b_height < height[..., None]  # a branch leaves the trunk below its top
+    b_start = 0.8 * radius[..., None]  # from the axis, inside the bark, so the branch looks attached
+    b_reach = b_start * torch.cos(b_pitch) + 2 * b_half * torch.cos(b_pitch) + b_radius
     footprint = torch.where(has_canopy, torch.maximum(radius, canopy_axes[..., :2].amax(-1)), radius)
+    if config.branches_per_tree:
+        footprint = torch.maximum(footprint, torch.where(has_branch, b_reach, 0.0).amax(-1))
     xy, enabled = _place(gen, footprint, discs, config)
     zeros = torch.zeros(shape)
     trunk = _block(torch.full(shape, _CYLINDER), torch.stack([xy[..., 0], xy[..., 1], 0.5 * height], -1),
@@ -264,7 +175,48 @@ def _trees(gen, shape, discs, config):
                    _colour(gen, "trunk", shape, config.colour_jitter))
     canopy = _block(torch.where(has_canopy, _ELLIPSOID, GEOM_NONE), torch.stack([xy[..., 0], xy[..., 1], height], -1),
                     yaw_matrix(canopy_yaw), canopy_axes, _colour(gen, "canopy", shape, config.colour_jitter))
-    return [(trunk, enabled), (canopy, enabled)]
+    # Capsule axis = local z, pointing (cos p cos a, cos p sin a, sin p): pi/2 - p off the vertical.
+    rot = _axis_matrix(b_azimuth, 0.5 * math.pi - b_pitch)
+    direction = rot[..., :, 2]
+    root = torch.cat([xy[..., None, :].expand(*bshape, 2), b_height[..., None]], -1)
+    centre = root + (b_start + b_half)[..., None] * direction
+    branch = _block(torch.where(has_branch, _CAPSULE, GEOM_NONE), centre, rot,
+                    torch.stack([b_radius, b_half, torch.zeros(bshape)], -1),
+                    _colour(gen, "branch", bshape, config.colour_jitter))
+    n, b = shape[-1], config.branches_per_tree
+    branch = {k: v.reshape(shape[0], n * b, *v.shape[3:]) for k, v in branch.items()}
+    branch_enabled = enabled[..., None].expand(*bshape).reshape(shape[0], n * b)
+    return [(trunk, enabled), (canopy, enabled), (branch, branch_enabled)]
+
+
+def _saplings(gen, shape, discs, config):
+    radius = _uniform(gen, config.sapling_trunk_radius, shape)
+    crown_z = _uniform(gen, config.sapling_crown_height, shape)
+    axes = torch.stack([_uniform(gen, config.sapling_crown_radius, shape),
+                        _uniform(gen, config.sapling_crown_radius, shape),
+                        _uniform(gen, config.sapling_crown_half_height, shape)], dim=-1)
+    yaw = _uniform(gen, (-math.pi, math.pi), shape)
+    xy, enabled = _place(gen, torch.maximum(radius, axes[..., :2].amax(-1)), discs, config)
+    trunk = _block(torch.full(shape, _CYLINDER), torch.cat([xy, 0.5 * crown_z[..., None]], -1),
+                   torch.eye(3).expand(*shape, 3, 3), torch.stack([radius, 0.5 * crown_z, torch.zeros(shape)], -1),
+                   _colour(gen, "trunk", shape, config.colour_jitter))
+    crown = _block(torch.full(shape, _ELLIPSOID), torch.cat([xy, crown_z[..., None]], -1), yaw_matrix(yaw), axes,
+                   _colour(gen, "crown", shape, config.colour_jitter))
+    return [(trunk, enabled), (crown, enabled)]
+
+
+def _leaning(gen, shape, discs, config):
+    radius = _uniform(gen, config.leaning_radius, shape)
+    half = _uniform(gen, config.leaning_half_length, shape)
+    tilt = torch.deg2rad(_uniform(gen, config.leaning_tilt_deg, shape))
+    azimuth = _uniform(gen, (-math.pi, math.pi), shape)
+    # Placed by the centre of its ground shadow; the segment's lower end is on the ground.
+    xy, enabled = _place(gen, half * torch.sin(tilt) + radius, discs, config)
+    rot = _axis_matrix(azimuth, tilt)
+    pos = torch.cat([xy, (half * torch.cos(tilt))[..., None]], -1)
+    trunk = _block(torch.full(shape, _CAPSULE), pos, rot, torch.stack([radius, half, torch.zeros(shape)], -1),
+                   _colour(gen, "leaning", shape, config.colour_jitter))
+    return [(trunk, enabled)]
 
 
 def _bushes(gen, shape, discs, config):
@@ -309,7 +261,9 @@ def _logs(gen, shape, discs, config):
     return [(log, enabled)]
 
 
-_KIND_BUILDERS = {"tree": _trees, "bush": _bushes, "rock": _rocks, "log": _logs}
+_KIND_BUILDERS = {"tree": _trees, "sapling": _saplings, "bush": _bushes, "leaning": _leaning, "rock": _rocks,
+                  "log": _logs}
+assert tuple(_KIND_BUILDERS) == OBSTACLE_KINDS  # blocks come out in the order of PARTS
 
 
 def generate_forest(

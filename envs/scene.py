@@ -193,12 +193,10 @@ class Scene:
         """Seeded forests from ``envs/forest.py`` (SPEC §4); ``config`` (a ForestConfig) overrides
         ``density``. Drawn with a CPU generator, so the same seed gives the same forest on every
         device."""
-        from .forest import DENSITIES, ForestConfig, generate_forest
+        from .forest import ForestConfig, generate_forest
 
         if config is None:
-            if density not in DENSITIES:
-                raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
-            config = ForestConfig(density=density)
+            config = ForestConfig(density=density)  # validates the name or number
         gen = torch.Generator(device="cpu").manual_seed(int(seed))
         g = generate_forest(num_envs, config, gen, device=device, home_xy=home_xy, goal_xy=goal_xy)
         return cls(g["geom_type"], g["geom_pos"], g["geom_rot"], g["geom_size"], g["geom_rgba"], None, device,

@@ -29,6 +29,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default="cpu")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16])
     p.add_argument("--density", default="medium")
+    p.add_argument("--styles", nargs="+", default=["wild"], choices=("wild", "sparse"),
+                   help="forest style(s) to time, side by side (wild: the default forests; sparse: earlier releases)")
     p.add_argument("--steps", type=int, default=20, help="timed steps per repeat")
     p.add_argument("--warmup", type=int, default=4)
     p.add_argument("--repeats", type=int, default=3)
@@ -44,9 +46,9 @@ def sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def bench_one(n: int, args, accel: str = "bins") -> dict:
+def bench_one(n: int, args, accel: str = "bins", style: str = "wild") -> dict:
     env = ForestNavEnv(num_envs=n, density=args.density, device=args.device, seed=0,
-                       validate_actions=not args.no_validate, render_accel=accel)
+                       validate_actions=not args.no_validate, render_accel=accel, forest={"style": style})
     dev = env.device
     gen = torch.Generator(device=dev).manual_seed(0)
     td = env.reset()
@@ -82,7 +84,7 @@ def bench_one(n: int, args, accel: str = "bins") -> dict:
         sync(dev)
         render_times.append(time.perf_counter() - t0)
     t = statistics.median(times)
-    return {"N": n, "accel": accel, "steps_per_s": n * args.steps / t, "ms_per_step": 1e3 * t / args.steps,
+    return {"N": n, "style": style, "accel": accel, "steps_per_s": n * args.steps / t, "ms_per_step": 1e3 * t / args.steps,
             "reset_share": statistics.median(resets),
             "render_fps": n * args.steps / statistics.median(render_times)}
 
@@ -93,11 +95,11 @@ def main(argv=None) -> None:
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else f"CPU ({torch.get_num_threads()} threads)"
     print(f"ForestNavEnv throughput on {name}, density {args.density}, {args.steps} steps x "
           f"{args.repeats} repeats (median), validate_actions={not args.no_validate}")
-    rows = [bench_one(n, args, accel) for n in args.sizes for accel in args.accel]
-    print("| N | camera accel | env-steps/s | ms / batched step | steps with a reset | render only (frames/s) |")
-    print("|---:|---|---:|---:|---:|---:|")
+    rows = [bench_one(n, args, accel, style) for n in args.sizes for style in args.styles for accel in args.accel]
+    print("| N | style | camera accel | env-steps/s | ms / batched step | steps with a reset | render only (frames/s) |")
+    print("|---:|---|---|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['N']} | {r['accel']} | {r['steps_per_s']:,.0f} | {r['ms_per_step']:.2f} | {r['reset_share']:.0%} | "
+        print(f"| {r['N']} | {r['style']} | {r['accel']} | {r['steps_per_s']:,.0f} | {r['ms_per_step']:.2f} | {r['reset_share']:.0%} | "
               f"{r['render_fps']:,.0f} |")
 
 

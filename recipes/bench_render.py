@@ -187,6 +187,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--num-envs", default=None, help="comma list; default 1,4,16 (CPU) or 1,64,256,1024,4096")
     parser.add_argument("--densities", default="simple,medium,complex")
+    parser.add_argument("--styles", default="wild",
+                        help="comma list of forest styles (wild, sparse): e.g. wild,sparse to time the new "
+                             "forests beside those of earlier releases")
     parser.add_argument("--methods", default="warp-bins,warp-bvh,mesh,brute,mujoco",
                         help="comma list; x(a) and agree compare with the first of warp-bins / warp-bvh given")
     parser.add_argument("--repeats", type=int, default=5)
@@ -215,13 +218,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"device={device} ({wp_device.name}), {args.width}x{args.height}, median of {args.repeats}, "
           f"{args.timer} clock; bvh {args.bvh_constructor or 'default'}; "
           f"mujoco = mj_multiRay, 1 CPU thread, first {args.mujoco_sample} env(s) timed")
-    header = f"{'density':>8} {'G':>4} {'envs':>6} {'method':>9} {'ms/call':>9} {'Mrays/s':>9} {'frames/s':>10} {'x(a)':>7} {'agree':>7}"
+    header = f"{'style':>6} {'density':>8} {'G':>4} {'envs':>6} {'method':>9} {'ms/call':>9} {'Mrays/s':>9} {'frames/s':>10} {'x(a)':>7} {'agree':>7}"
     print(header)
     print("-" * len(header))
-    for density in args.densities.split(","):
+    for style, density in [(st, d) for st in args.styles.split(",") for d in args.densities.split(",")]:
+        config = ForestConfig(density=density, style=style)
         for n in env_counts:
-            scene = Scene.forest(n, density=density, seed=0, device=device, bvh_constructor=args.bvh_constructor)
-            half = ForestConfig(density=density).half_extent
+            scene = Scene.forest(n, seed=0, device=device, config=config, bvh_constructor=args.bvh_constructor)
+            half = config.half_extent
             cams = {m: DepthCamera(scene, width=args.width, height=args.height, validate=False, accel=m[5:])
                     for m in ("warp-bins", "warp-bvh") if m in methods}
             cam = next(iter(cams.values()), None) or DepthCamera(scene, width=args.width, height=args.height)
@@ -264,10 +268,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 rays = n * args.width * args.height / sec
                 ratio = sec / base if base else float("nan")
                 same = agree.get(method, float("nan"))
-                rows.append(dict(device=str(device), density=density, geoms=G, envs=n, method=method,
+                rows.append(dict(device=str(device), style=style, density=density, geoms=G, envs=n, method=method,
                                  ms_per_call=sec * 1e3, rays_per_s=rays, frames_per_s=n / sec, ratio_vs_a=ratio,
                                  agree_with_a=same))
-                print(f"{density:>8} {G:>4} {n:>6} {method:>9} {sec * 1e3:>9.2f} {rays / 1e6:>9.2f} "
+                print(f"{style:>6} {density:>8} {G:>4} {n:>6} {method:>9} {sec * 1e3:>9.2f} {rays / 1e6:>9.2f} "
                       f"{n / sec:>10.1f} {ratio:>7.2f} {same:>7.3f}")
     if args.csv:
         with open(args.csv, "w", newline="") as f:

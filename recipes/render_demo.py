@@ -32,7 +32,7 @@ import torch  # noqa: E402
 from matplotlib import patches  # noqa: E402
 
 from sacfae.envs.camera import DepthCamera  # noqa: E402
-from sacfae.envs.forest import DENSITIES, ForestConfig, forest_obstacle_count  # noqa: E402
+from sacfae.envs.forest import DENSITY_NAMES, FOREST_STYLES, ForestConfig, forest_obstacle_count  # noqa: E402
 from sacfae.envs.geometry import GEOM_NONE, yaw_quat  # noqa: E402
 from sacfae.envs.nav_config import NavConfig  # noqa: E402
 from sacfae.envs.scene import Scene  # noqa: E402
@@ -48,7 +48,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--density", default="medium",
-                        help=f"forest density: one of {sorted(DENSITIES)} or obstacles per m^2")
+                        help=f"forest density: one of {list(DENSITY_NAMES)} or obstacles per m^2")
+    parser.add_argument("--style", default="wild", choices=sorted(FOREST_STYLES),
+                        help="forest style: wild (clutter in the flight band, the default) or sparse (earlier releases)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the forest and the goal bearing")
     parser.add_argument("--num-views", type=int, default=4, help="headings rendered from home (1-8)")
     parser.add_argument("--output", type=Path, default=Path("render_demo.png"), help="PNG to write")
@@ -187,7 +189,7 @@ def draw_map(ax, scene: Scene, config: ForestConfig, nav: NavConfig, home: np.nd
 def main(argv=None) -> dict[str, Path]:
     args = parse_args(argv)
     nav = NavConfig()
-    config = ForestConfig(density=args.density)
+    config = ForestConfig(density=args.density, style=args.style)
 
     # Goal bearing from the seed (the forest uses its own generator inside Scene.forest).
     bearing = float(torch.rand(1, generator=torch.Generator().manual_seed(args.seed)) * 2 * math.pi)
@@ -227,7 +229,7 @@ def main(argv=None) -> dict[str, Path]:
     bar = fig.colorbar(im, ax=image_axes, shrink=0.9, pad=0.02)
     bar.set_label("z-depth (m)")
     density = config.density_per_m2
-    fig.suptitle(f"Forest '{args.density}' ({density:g} obstacles/m², {forest_obstacle_count(config)} obstacles "
+    fig.suptitle(f"Forest '{args.density}', {args.style} style ({density:g} obstacles/m², {forest_obstacle_count(config)} obstacles "
                  f"in {2 * config.half_extent:g} m × {2 * config.half_extent:g} m), seed {args.seed}: depth "
                  f"{nav.width}×{nav.height}, HFOV {nav.hfov_deg:g}°, altitude {nav.altitude:g} m",
                  fontsize=11)

@@ -187,12 +187,14 @@ def _check_action(td: TensorDictBase, num_envs: int, action_dim: int) -> None:
 # ---------------------------------------------------------------------------- env access
 
 
-def make_env(scene: str, num_envs: int, device, seed: int, env_config: dict | None):
-    """The evaluation env of one scene (evaluation defaults under ``env_config``)."""
+def make_env(scene: str, num_envs: int, device, seed: int, env_config: dict | None, density=None):
+    """The evaluation env of one scene (evaluation defaults under ``env_config``); ``density``
+    (obstacles per m²) replaces the scene's own density when given."""
     from sacfae.envs import ForestNavEnv
 
     config = {**DEFAULT_ENV_CONFIG, **(env_config or {})}
-    return ForestNavEnv(num_envs=num_envs, density=scene, device=device, seed=seed, **config)
+    return ForestNavEnv(num_envs=num_envs, density=scene if density is None else density, device=device,
+                        seed=seed, **config)
 
 
 def _positions(env) -> torch.Tensor:
@@ -288,6 +290,7 @@ def evaluate(
     record_videos: int = 0,
     name: str | None = None,
     progress: bool = True,
+    densities: dict[str, float] | None = None,
 ) -> EvaluationResult:
     """Fly ``episodes`` seeded episodes per scene with ``policy`` and compute Table 2's metrics.
 
@@ -306,6 +309,9 @@ def evaluate(
         record_videos: keep the depth stream of the first this many episodes per scene (GIFs).
         name: the method's name in tables; default the policy's class name.
         progress: show a progress bar.
+        densities: obstacles per m² to fly a named scene at instead of its own density (the
+            scene name still sets the wave seeds); for difficulty curves
+            (``recipes/forest_difficulty.py``).
     """
     scenes = _check_scenes(scenes)
     episodes = _check_count(episodes, "episodes")
@@ -324,7 +330,8 @@ def evaluate(
     try:
         for scene in scenes:
             start = time.perf_counter()
-            env = make_env(scene, num_envs, device, wave_seed(seed, scene, 0), env_config)
+            env = make_env(scene, num_envs, device, wave_seed(seed, scene, 0), env_config,
+                           (densities or {}).get(scene))
             dt = float(getattr(getattr(env, "config", None), "dt", 0.05))
             if dataclasses.is_dataclass(getattr(env, "config", None)):
                 resolved = dataclasses.asdict(env.config)  # every env setting, defaults included
@@ -358,6 +365,7 @@ def evaluate(
     config = {"policy": label, "scenes": list(scenes), "episodes": episodes, "seed": seed,
               "num_envs": num_envs, "device": str(device), "dt": dt,
               "env_config": {**DEFAULT_ENV_CONFIG, **(env_config or {})}, "nav_config": resolved,
+              **({"densities": dict(densities)} if densities else {}),
               "wall_seconds": seconds}
     return EvaluationResult(policy=label, seed=seed, num_envs=num_envs, episodes=results,
                             metrics=metrics, config=config)

@@ -37,6 +37,8 @@ class EnvSpecs:
     state_dim: int
     action_low: tuple[float, ...]
     action_high: tuple[float, ...]
+    state_scale: tuple[float, ...] | None = None
+    """Per-entry factors the measurement encoders apply to the state (``model.normalize_state``)."""
 
     def action_spec(self, device="cpu") -> Bounded:
         low = torch.tensor(self.action_low, dtype=torch.float32)
@@ -48,8 +50,9 @@ class EnvSpecs:
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvSpecs":
+        scale = d.get("state_scale")  # absent in checkpoints written before it existed
         return cls(tuple(d["depth_shape"]), int(d["state_dim"]), tuple(d["action_low"]),
-                   tuple(d["action_high"]))
+                   tuple(d["action_high"]), None if scale is None else tuple(scale))
 
 
 @dataclass
@@ -64,9 +67,8 @@ class Agent:
 
 
 def env_kwargs(cfg: Config) -> dict:
-    """Keyword arguments for ``ForestNavEnv`` (``empty`` density = 0 obstacles per m²)."""
-    density = 0.0 if cfg.env.density == "empty" else cfg.env.density
-    return {"density": density, "max_steps": cfg.env.max_steps, **cfg.env.options}
+    """Keyword arguments for ``ForestNavEnv``."""
+    return {"density": cfg.env.density, "max_steps": cfg.env.max_steps, **cfg.env.options}
 
 
 def make_env(cfg: Config, device, num_envs: int | None = None, seed: int | None = None):
@@ -77,11 +79,13 @@ def make_env(cfg: Config, device, num_envs: int | None = None, seed: int | None 
                         seed=cfg.seed if seed is None else seed, **env_kwargs(cfg))
 
 
-def env_specs(env) -> EnvSpecs:
+def env_specs(env, normalize_state: bool = False) -> EnvSpecs:
+    """The specs the networks are built from; ``normalize_state`` records ``env.state_scale``."""
     obs = env.observation_spec_unbatched
     act = env.action_spec_unbatched
+    scale = tuple(float(v) for v in env.state_scale.tolist()) if normalize_state else None
     return EnvSpecs(tuple(obs["depth"].shape[-3:]), int(obs["state"].shape[-1]),
-                    tuple(act.space.low.tolist()), tuple(act.space.high.tolist()))
+                    tuple(act.space.low.tolist()), tuple(act.space.high.tolist()), scale)
 
 
 def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
@@ -93,7 +97,7 @@ def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
                                                    in_key=LATENT, out_key="reconstruction")
     action_spec = specs.action_spec()
     mlp = {"hidden": cfg.model.hidden, "depth": cfg.model.mlp_depth,
-           "measurement_dim": cfg.model.measurement_dim}
+           "measurement_dim": cfg.model.measurement_dim, "state_scale": specs.state_scale}
     actor = make_actor(features, specs.state_dim, action_spec, latent_key=LATENT_DETACHED,
                        state_key="state", **mlp)
     critic = make_critic(features, specs.state_dim, action_spec.shape[-1], latent_key=LATENT,

@@ -295,12 +295,13 @@ def test_cuda_env_specs_and_same_forests_as_cpu():
 
 
 def test_goals_on_circle_clear_of_obstacles():
-    env = ForestNavEnv(num_envs=8, density="complex", seed=2, goal_min_clearance=1.5)
+    # Wild complex forests leave little room at flight height: 1.2 m, with more bearings to try.
+    env = ForestNavEnv(num_envs=8, density="complex", seed=2, goal_min_clearance=1.2, goal_candidates=64)
     env.reset()
     goal = env.goal
     torch.testing.assert_close(goal[:, :2].norm(dim=-1), torch.full((8,), 20.0))
     torch.testing.assert_close(goal[:, 2], torch.full((8,), env.config.altitude))
-    assert (env.scene.clearance(goal.contiguous()) >= 1.5).all()
+    assert (env.scene.clearance(goal.contiguous()) >= 1.2).all()
 
 
 def test_camera_acceleration_does_not_change_the_episode():

@@ -1,5 +1,7 @@
-"""envs/forest.py: determinism, density, keep-out discs, extent, sizes, batched regeneration."""
+"""envs/forest.py: determinism, density, keep-out discs, extent, sizes, batched regeneration,
+both styles (wild and sparse), and the sparse style pinned to the forests of earlier releases."""
 
+import hashlib
 import math
 
 import mujoco
@@ -7,15 +9,19 @@ import pytest
 import torch
 
 from sacfae.envs.forest import (
-    DENSITIES,
+    DENSITY_NAMES,
+    FOREST_STYLES,
     OBSTACLE_KINDS,
+    PAPER_DENSITIES,
     ForestConfig,
     forest_geom_count,
     forest_layout,
     forest_obstacle_count,
     forest_obstacle_counts,
     generate_forest,
+    style_densities,
 )
+from sacfae.envs.forest_config import WILD_BASE_PER_M2, WILD_CLUTTER_PER_M2
 from sacfae.envs.geometry import GEOM_NONE
 
 PLANE, SPHERE, CAPSULE, ELLIPSOID, CYLINDER, BOX = (
@@ -77,23 +83,70 @@ def test_shapes_dtypes_and_fixed_geom_count():
     assert with_goal["geom_type"].shape[1] == g
 
 
-@pytest.mark.parametrize("name", sorted(DENSITIES))
-def test_density_sets_the_obstacle_count(name):
-    config, forest = _forest(num_envs=8, density=name, goal_xy=(0.0, 20.0))
+OBSTACLE_PARTS = ("trunk", "sapling_trunk", "bush", "leaning", "rock", "log")
+"""One geom per obstacle (a tree's canopy and branches, a sapling's crown are parts of it)."""
+
+
+@pytest.mark.parametrize("style", sorted(FOREST_STYLES))
+@pytest.mark.parametrize("name", DENSITY_NAMES[1:])
+def test_density_sets_the_obstacle_count(style, name):
+    config, forest = _forest(num_envs=8, density=name, style=style, goal_xy=(0.0, 20.0))
     area = (2 * config.half_extent) ** 2
     nominal = forest_obstacle_count(config)
-    assert nominal == round(DENSITIES[name] * area)
+    assert nominal == round(style_densities(style)[name] * area)
     layout = forest_layout(config)
-    # One obstacle = one trunk (canopy is part of the tree), bush, rock or log.
-    obstacle_slots = [layout[p] for p in ("trunk", "bush", "rock", "log")]
-    enabled = sum((forest["geom_type"][:, s] != GEOM_NONE).sum(1) for s in obstacle_slots)
+    enabled = sum((forest["geom_type"][:, layout[p]] != GEOM_NONE).sum(1) for p in OBSTACLE_PARTS)
     # Only obstacles near home/goal that failed every redraw are disabled: a few percent at most.
     assert (enabled <= nominal).all()
     assert (enabled >= math.floor(0.97 * nominal)).all(), (enabled, nominal)
     counts = forest_obstacle_counts(config)
     assert sum(counts.values()) == nominal
     for kind in OBSTACLE_KINDS:
-        assert abs(counts[kind] - config.kind_fractions[kind] * nominal) <= 1
+        assert abs(counts[kind] - config.kind_fractions.get(kind, 0.0) * nominal) <= 1
+
+
+def test_wild_densities_keep_the_papers_one_five_nine_in_the_clutter():
+    wild = style_densities("wild")
+    clutter = {name: wild[name] - WILD_BASE_PER_M2 for name in PAPER_DENSITIES}
+    for name, paper in PAPER_DENSITIES.items():
+        assert clutter[name] == pytest.approx(WILD_CLUTTER_PER_M2 * paper / 0.1)
+    assert clutter["medium"] / clutter["simple"] == pytest.approx(5.0)
+    assert clutter["complex"] / clutter["simple"] == pytest.approx(9.0)
+    assert style_densities("sparse") == {"empty": 0.0, "simple": 0.01, "medium": 0.05, "complex": 0.09}
+    assert forest_geom_count(ForestConfig(density="empty")) == 1  # an open field: the ground only
+
+
+def _digest(forest) -> str:
+    h = hashlib.sha256()
+    for key in KEYS:
+        h.update((forest[key].double() * 1e4).round().to(torch.int64).numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name,digest", [("simple", "eed92fd1806531ee"), ("medium", "7c619e81281fa73f"),
+                                         ("complex", "c07fa8e877e5cd9f")])
+def test_sparse_style_draws_the_forests_of_earlier_releases(name, digest):
+    # Digests of generate_forest(3, ForestConfig(density=name), seed 5, goal (20, 0)) taken from the
+    # generator before the wild style existed (values rounded to 0.1 mm, so float noise cannot
+    # flip them): the sparse style must keep earlier figures reproducible.
+    forest = generate_forest(3, ForestConfig(density=name, style="sparse"), torch.Generator().manual_seed(5),
+                             goal_xy=(20.0, 0.0))
+    assert _digest(forest) == digest
+
+
+def test_unset_fields_take_the_styles_values_and_overrides_win():
+    sparse = ForestConfig(style="sparse")
+    assert sparse.kind_fractions == FOREST_STYLES["sparse"]["kind_fractions"]
+    assert sparse.branches_per_tree == 0 and ForestConfig().branches_per_tree > 0
+    own = ForestConfig(style="sparse", trunk_radius=(0.2, 0.3), kind_fractions={"tree": 1.0})
+    assert own.trunk_radius == (0.2, 0.3) and own.kind_fractions == {"tree": 1.0}
+    # Every field is concrete after construction, so the config round-trips through a dict.
+    import dataclasses
+    assert None not in dataclasses.asdict(ForestConfig()).values()
+    assert ForestConfig(**dataclasses.asdict(sparse)) == sparse
+    # The style's table is never shared with (or mutated through) a config.
+    own.kind_fractions["tree"] = 0.5
+    assert FOREST_STYLES["sparse"]["kind_fractions"]["tree"] == 0.6
 
 
 def test_float_density_and_zero_density():
@@ -123,13 +176,22 @@ def test_keep_out_discs_respected_around_home_and_goal():
             & (free["geom_type"] != PLANE)).any()
 
 
-def test_obstacles_inside_extent_with_valid_sizes_and_rotations():
-    config, forest = _forest(num_envs=4, density="complex", goal_xy=(20.0, 0.0))
+@pytest.mark.parametrize("style", sorted(FOREST_STYLES))
+def test_obstacles_inside_extent_with_valid_sizes_and_rotations(style):
+    config, forest = _forest(num_envs=4, density="complex", style=style, goal_xy=(20.0, 0.0))
     t, pos, size, rot = forest["geom_type"], forest["geom_pos"], forest["geom_size"], forest["geom_rot"]
     on = (t != GEOM_NONE) & (t != PLANE)
-    assert (pos[..., :2][on].abs() <= config.half_extent).all()
+    # Obstacles are placed inside the square; branches hang at most their reach beyond it.
+    branch = forest_layout(config)["branch"]
+    base = on.clone()
+    base[:, branch] = False
+    assert (pos[..., :2][base].abs() <= config.half_extent).all()
+    reach = config.trunk_radius[1] + 2 * config.branch_half_length[1]
+    assert (pos[:, branch, :2][on[:, branch]].abs() <= config.half_extent + reach).all()
     # Each type uses its size entries (positive) and leaves the rest at 0.
     used = {CYLINDER: 2, CAPSULE: 2, ELLIPSOID: 3, BOX: 3}
+    if style == "wild":  # no rocks: no boxes
+        used.pop(BOX)
     assert set(t[on].unique().tolist()) == set(used)
     for code, n in used.items():
         s = size[t == code]
@@ -143,8 +205,8 @@ def test_obstacles_inside_extent_with_valid_sizes_and_rotations():
     assert ((rgba >= 0) & (rgba <= 1)).all() and (rgba[:, 3] == 1).all()
 
 
-def test_obstacle_kinds_are_shaped_as_documented():
-    config, forest = _forest(num_envs=4, density="complex")
+def test_sparse_obstacle_kinds_are_shaped_as_documented():
+    config, forest = _forest(num_envs=4, density="complex", style="sparse")
     layout = forest_layout(config)
     t, pos, size, rot = forest["geom_type"], forest["geom_pos"], forest["geom_size"], forest["geom_rot"]
     trunk = layout["trunk"]
@@ -170,6 +232,62 @@ def test_obstacle_kinds_are_shaped_as_documented():
     assert (t[:, rocks][on] == BOX).any() and (t[:, rocks][on] == ELLIPSOID).any()
 
 
+def test_wild_obstacle_kinds_fill_the_flight_band_as_documented():
+    config, forest = _forest(num_envs=6, density="complex", goal_xy=(20.0, 0.0))
+    layout = forest_layout(config)
+    t, pos, size, rot = forest["geom_type"], forest["geom_pos"], forest["geom_size"], forest["geom_rot"]
+    assert forest_obstacle_counts(config)["rock"] == forest_obstacle_counts(config)["log"] == 0
+    # Trunk radii vary widely; trunks rise above the 5 m ceiling.
+    trunk = layout["trunk"]
+    on = t[:, trunk] == CYLINDER
+    radius = size[:, trunk, 0][on]
+    assert radius.min() < 0.12 and radius.max() > 0.4
+    assert (2 * size[:, trunk, 1][on] > 5.0).all()
+    # Branches: capsules whose inner end lies inside their trunk, leaving it at 1-5 m, at the
+    # configured pitch, some of them crossing the flight band.
+    b = config.branches_per_tree
+    branch = layout["branch"]
+    has = t[:, branch] == CAPSULE
+    assert 0.4 < has.float().mean() < 0.8  # branch_probability 0.6
+    axis = rot[:, branch, :, 2]  # capsule axis in world
+    inner = pos[:, branch] - size[:, branch, 1:2] * axis
+    owner = pos[:, trunk].repeat_interleave(b, dim=1)
+    owner_radius = size[:, trunk, 0].repeat_interleave(b, dim=1)
+    off_axis = (inner[..., :2] - owner[..., :2]).norm(dim=-1)
+    assert (off_axis[has] <= owner_radius[has] + 1e-5).all()
+    pitch = torch.rad2deg(torch.asin(axis[..., 2].clamp(-1, 1)))[has]
+    lo, hi = config.branch_pitch_deg
+    assert pitch.min() >= lo - 1e-3 and pitch.max() <= hi + 1e-3
+    root_z = inner[..., 2] - 0.8 * owner_radius * axis[..., 2]
+    assert root_z[has].min() >= config.branch_height[0] - 1e-4 and root_z[has].max() <= config.branch_height[1] + 1e-4
+    # Saplings: a thin trunk from the ground up to a crown centred in the band.
+    st, sc = layout["sapling_trunk"], layout["sapling_crown"]
+    assert torch.allclose(pos[:, st, 2] * 2, pos[:, sc, 2], atol=1e-5)
+    crown_z = pos[:, sc, 2][t[:, sc] == ELLIPSOID]
+    assert crown_z.min() >= config.sapling_crown_height[0] - 1e-5 and crown_z.max() <= 4.5 + 1e-5
+    assert torch.equal(pos[:, st, :2], pos[:, sc, :2])
+    # Bushes: tops between 0.6 m and 2.4 m (centre + vertical semi-axis).
+    bush = layout["bush"]
+    top = (pos[:, bush, 2] + size[:, bush, 2])[t[:, bush] == ELLIPSOID]
+    assert top.min() >= 0.6 - 1e-5 and top.max() <= 2.4 + 1e-5
+    # Leaning trunks: the lower end of the segment on the ground, 20-60 degrees off vertical.
+    lean = layout["leaning"]
+    on = t[:, lean] == CAPSULE
+    axis = rot[:, lean, :, 2][on]
+    lower = pos[:, lean][on] - size[:, lean, 1][on, None] * axis
+    assert lower[:, 2].abs().max() < 1e-5
+    tilt = torch.rad2deg(torch.acos(axis[:, 2]))
+    assert tilt.min() >= 20 - 1e-3 and tilt.max() <= 60 + 1e-3
+    # Together they fill the flight band: geoms reach every 0.5 m slice of 0.3-5 m in each env.
+    from sacfae.envs.scene import geom_aabb
+
+    low, high = geom_aabb(t, pos, rot, size)
+    solid = (t != GEOM_NONE) & (t != PLANE)
+    for z in torch.arange(0.5, 5.01, 0.5):
+        crossing = solid & (low[..., 2] <= z) & (high[..., 2] >= z)
+        assert (crossing.sum(1) >= 50).all(), float(z)
+
+
 def test_device_argument_places_the_tensors():
     config = ForestConfig(density="simple")
     cpu = generate_forest(2, config, torch.Generator().manual_seed(0), device="cpu")
@@ -192,7 +310,7 @@ def test_same_seed_same_forest_on_cuda_and_cpu():
 
 
 def test_bad_inputs_raise_naming_accepted_values():
-    with pytest.raises(ValueError, match=r"'dense'.*complex.*medium.*simple"):
+    with pytest.raises(ValueError, match=r"'dense'.*empty.*simple.*medium.*complex"):
         ForestConfig(density="dense")
     with pytest.raises(ValueError, match="density"):
         ForestConfig(density=-0.1)
@@ -202,6 +320,12 @@ def test_bad_inputs_raise_naming_accepted_values():
         ForestConfig(kind_fractions={"tree": 0.5, "bush": 0.4})
     with pytest.raises(ValueError, match="trunk_radius"):
         ForestConfig(trunk_radius=(0.5, 0.1))
+    with pytest.raises(ValueError, match=r"'dense'.*sparse.*wild"):
+        ForestConfig(style="dense")
+    with pytest.raises(ValueError, match="leaning_tilt_deg"):
+        ForestConfig(leaning_tilt_deg=(10.0, 100.0))
+    with pytest.raises(ValueError, match="branches_per_tree"):
+        ForestConfig(branches_per_tree=-1)
     gen = torch.Generator().manual_seed(0)
     with pytest.raises(ValueError, match=r"goal_xy.*\(3, 2\)"):
         generate_forest(3, ForestConfig(), gen, goal_xy=torch.zeros(2, 2))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from sacfae.envs.forest import ForestConfig, generate_forest
+from sacfae.envs.forest import ForestConfig, forest_layout, generate_forest
 from sacfae.envs.geometry import GEOM_NONE, quat_to_matrix
 from sacfae.envs.mjcf import geoms_to_mjcf
 
@@ -38,11 +38,16 @@ def _assert_same_geoms(one, model, data):
         np.testing.assert_allclose(model.geom_rgba[solid], one["geom_rgba"].numpy()[keep][solid], atol=1e-5)
 
 
-def test_forest_round_trip_through_mujoco():
-    forest = generate_forest(2, ForestConfig(density="complex"), torch.Generator().manual_seed(5),
-                             goal_xy=(0.0, 20.0))
+@pytest.mark.parametrize("style", ["wild", "sparse"])
+def test_forest_round_trip_through_mujoco(style):
+    config = ForestConfig(density="complex", style=style)
+    forest = generate_forest(2, config, torch.Generator().manual_seed(5), goal_xy=(0.0, 20.0))
     one = {key: value[1] for key, value in forest.items()}
-    assert (one["geom_type"] == GEOM_NONE).any()  # disabled canopies are skipped, not written
+    assert (one["geom_type"] == GEOM_NONE).any()  # disabled canopies/branches are skipped, not written
+    if style == "wild":  # every wild part is in the scene: branches, saplings, leaning trunks
+        layout = forest_layout(config)
+        for part in ("branch", "sapling_trunk", "sapling_crown", "bush", "leaning"):
+            assert (one["geom_type"][layout[part]] != GEOM_NONE).any(), part
     model, data = _load(geoms_to_mjcf(**one, name="forest_env1"))
     _assert_same_geoms(one, model, data)
     assert model.nmat >= 1 and model.ntex >= 2 and model.ncam == 1 and model.nlight >= 1

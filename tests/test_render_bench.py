@@ -24,5 +24,5 @@ def test_bench_smoke(tmp_path, capsys):
     assert {r["method"] for r in rows} == {"warp-bins", "warp-bvh", "mesh", "brute", "mujoco"}
     assert all(r["rays_per_s"] > 0 for r in rows)
     assert all(r["agree_with_a"] == pytest.approx(1.0) for r in rows if r["method"] in ("brute", "warp-bvh"))
-    assert csv_path.read_text().startswith("device,density")
+    assert csv_path.read_text().startswith("device,style,density")
     assert "Mrays/s" in capsys.readouterr().out

@@ -155,6 +155,55 @@ def test_geomgroup_mask_matches_mj_multiray():
     assert (np.abs(ref - full) > 1e-3).mean() > 0.05  # the mask matters in this scene
 
 
+def test_wild_forest_matches_mj_multiray_on_every_part_kind():
+    """A generated wild forest written as MJCF: each of its part kinds (trunks, canopies, branches,
+    sapling trunks and crowns, bushes, leaning trunks) is hit by some pixels, and the Warp image
+    equals MuJoCo's there."""
+    from sacfae.envs.forest import ForestConfig, forest_layout, generate_forest
+    from sacfae.envs.geometry import GEOM_NONE
+    from sacfae.envs.mjcf import geoms_to_mjcf
+
+    config = ForestConfig(density="complex")
+    forest = generate_forest(1, config, torch.Generator().manual_seed(2), goal_xy=(20.0, 0.0))
+    one = {k: v[0] for k, v in forest.items()}
+    model = mujoco.MjModel.from_xml_string(geoms_to_mjcf(**one))
+    n = 24
+    rng = np.random.default_rng(4)
+    pos = np.stack([rng.uniform(-18, 18, n), rng.uniform(-18, 18, n), rng.uniform(0.5, 4.5, n)], 1)
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    pitch = rng.uniform(-0.3, 0.5, n)  # level-ish cameras looking at the band, some up at canopies
+    quat = np.stack([np.cos(yaw / 2) * np.cos(pitch / 2), np.sin(yaw / 2) * np.sin(pitch / 2),
+                     np.cos(yaw / 2) * np.sin(pitch / 2), np.sin(yaw / 2) * np.cos(pitch / 2)], 1)
+    pos, quat = torch.tensor(pos, dtype=torch.float32), torch.tensor(quat, dtype=torch.float32)
+    # The env's own path: the generator's tensors (not the MJCF) in a Scene, one forest per camera.
+    scene = Scene.from_geoms(**{k: v[None].expand(n, *v.shape).contiguous() for k, v in one.items()})
+    camera = DepthCamera(scene, near=NEAR, far=FAR)
+    ours = camera.render(pos, quat).numpy()
+    ref = mujoco_depth(model, pos, quat, camera)
+    same_hit, close = agreement(ours, ref)
+    assert same_hit >= 0.999 and close >= 0.999, (same_hit, close)
+    # Which part each MuJoCo geom is: the MJCF keeps the enabled slots in order.
+    slots = np.flatnonzero(one["geom_type"].numpy() != GEOM_NONE)
+    part_of_slot = np.empty(one["geom_type"].shape[0], dtype=object)
+    for part, sl in forest_layout(config).items():
+        part_of_slot[sl] = part
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    H, W = camera.height, camera.width
+    U, V = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    body = np.stack([np.ones_like(U), (camera.cx - U) / camera.fx, (camera.cy - V) / camera.fy], -1).reshape(-1, 3)
+    rot = quat_to_matrix(quat.double()).numpy()
+    geomid, dist = np.zeros(H * W, np.int32), np.zeros(H * W)
+    hit_parts = set()
+    for i in range(n):
+        mujoco.mj_multiRay(model, data, pos[i].double().numpy(), (body @ rot[i].T).ravel(), None, 1, -1,
+                           geomid, dist, None, H * W, 1e6)
+        hit = geomid[(geomid >= 0) & (dist < FAR)]
+        hit_parts |= set(part_of_slot[slots[np.unique(hit)]])
+    assert {"ground", "trunk", "canopy", "branch", "sapling_trunk", "sapling_crown", "bush",
+            "leaning"} <= hit_parts, hit_parts
+
+
 @pytest.mark.slow
 def test_matches_mj_multiray_many_scenes():
     for seed in range(1, 5):

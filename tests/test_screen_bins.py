@@ -41,7 +41,9 @@ def test_bins_equal_bvh_on_forests(density):
         a, b = bins.render(pos, quat), bvh.render(pos, quat)
         assert torch.equal(a, b), f"{(a != b).sum().item()} pixels differ"
         assert (a < bins.far).float().mean() > 0.3  # the views see obstacles, not only sky
-    assert (bins.bins.tile_count.numpy() >= 0).all()  # default capacity suffices here
+    # Tumbling cameras inside clutter: a few tiles may overflow the capacity (they fall back to the
+    # BVH, same pixels), most do not.
+    assert (bins.bins.tile_count.numpy() < 0).mean() < 0.1
 
 
 def test_level_camera_at_flight_height():
