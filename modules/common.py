@@ -63,10 +63,14 @@ class LatentHead(nn.Sequential):
         )
 
 
-def check_batch(x: torch.Tensor, in_shape: tuple[int, int, int], who: str) -> None:
-    """Raise ``ValueError`` unless ``x`` is (B, *in_shape)."""
+def check_batch(x: torch.Tensor, in_shape: tuple[int, int, int], who: str,
+                dtype: torch.dtype | None = None) -> None:
+    """Raise ``ValueError`` unless ``x`` is (B, *in_shape) of the network's float ``dtype``."""
     if x.dim() != 4 or tuple(x.shape[1:]) != in_shape:
         raise ValueError(
             f"{who} was built for input (B, {', '.join(map(str, in_shape))}), "
             f"got shape {tuple(x.shape)}"
         )
+    if dtype is not None and x.dtype != dtype:
+        hint = " (uint8 frames: x.float() / 255 gives the [0, 1] depth)" if x.dtype == torch.uint8 else ""
+        raise ValueError(f"{who} takes {dtype} depth in [0, 1] (depth / far), got {x.dtype}{hint}")

@@ -86,6 +86,14 @@ class DeterministicPolicy(nn.Module):
         return self.actor.deterministic_action(self.encoder(depth), state)
 
 
+def _require(module: str, what: str) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise ModuleNotFoundError(f"to {what} install {module}: pip install -e \".[export]\" (or use a .pt "
+                                  "TorchScript file, which needs nothing more)")
+
+
 def _format(path: Path, fmt: str | None) -> str:
     fmt = _SUFFIX.get(path.suffix) if fmt is None else fmt
     if fmt not in EXPORT_FORMATS:
@@ -109,6 +117,7 @@ def export_policy(
     example = (torch.rand(2, *policy.in_shape), torch.zeros(2, policy.state_dim))
     path.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "onnx":
+        _require("onnx", "export to ONNX")
         torch.onnx.export(
             policy,
             example,
@@ -131,6 +140,7 @@ class ExportedPolicy:
         self.path = Path(path)
         self.format = _format(self.path, format)
         if self.format == "onnx":
+            _require("onnxruntime", "run an ONNX policy")
             import onnxruntime as ort
 
             opts = ort.SessionOptions()
@@ -146,6 +156,11 @@ class ExportedPolicy:
             self._module = torch.jit.load(str(self.path), map_location="cpu").eval()
 
     def __call__(self, depth: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        for name, x in (("depth", depth), ("state", state)):
+            if not isinstance(x, torch.Tensor) or not x.is_floating_point():
+                kind = x.dtype if isinstance(x, torch.Tensor) else type(x).__name__
+                hint = " (uint8 frames: x.float() / 255 gives the [0, 1] depth)" if kind == torch.uint8 else ""
+                raise ValueError(f"the exported policy takes float tensors; {name} is {kind}{hint}")
         if self.format == "onnx":
             feeds = {
                 "depth": depth.detach().cpu().float().numpy(),

@@ -128,7 +128,7 @@ class FocusEncoder(nn.Module):
         self.head = LatentHead(n_flat, self.feature_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        check_batch(x, self.in_shape, "FocusEncoder")
+        check_batch(x, self.in_shape, "FocusEncoder", next(self.parameters()).dtype)
         return self.head(self.trunk(x))
 
 

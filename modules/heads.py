@@ -4,7 +4,21 @@ Both heads own a :class:`MeasurementEncoder` (2-layer MLP, state -> 128 features
 image latent from a key, so the image encoder stays *outside* them: the critic's gradient reaches
 the encoder through the ``latent`` key, the actor reads a detached copy (paper: "we truncated the
 gradients from the actors"), and TorchRL's ``SACLoss(num_qvalue_nets=2)`` can copy the critic into
-twin Q nets without copying the encoder (NOTES_LIBRARIES "Shared encoder in SACLoss").
+twin Q nets without copying the encoder. (Had the encoder been inside the critic, SACLoss would
+make two independent, re-drawn copies of it, and the encoder the policy acts with would never be
+trained by the critic.)
+
+Two traps of stock TorchRL that these heads close:
+
+- ``make_actor`` always builds its spec *unbatched* (one row of the bounds, shape
+  ``(action_dim,)``), whatever it is given: a batched env's ``action_spec`` of shape ``(N, 4)``
+  would otherwise make ``SACLoss(target_entropy="auto")`` use −(N·4) instead of −4.
+- ``SACLoss.actor_loss`` evaluates Q on the *critic's* latent key with detached Q parameters. Fed
+  the encoder's live ``latent``, the actor loss would train the shared encoder (the opposite of
+  the paper; measured: more actor than critic gradient in the encoder). :class:`QNet` makes stock
+  ``SACLoss.forward`` safe: when its own parameters carry no gradient (SACLoss's detached copies,
+  i.e. the actor loss) it detaches the latent too, so only the Q loss (live parameters) trains the
+  encoder. ``make_critic(shield_encoder=False)`` keeps the latent's gradient in every call.
 
 MLPs: ``depth`` hidden layers of ``hidden`` units with SiLU after each, then a linear output layer
 (TorchRL ``MLP(depth=..., num_cells=...)`` convention). The paper's "4-layer MLP with 1024 units"
@@ -30,6 +44,16 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from .measurement import MeasurementEncoder
 
 __all__ = ["ActorNet", "QNet", "make_actor", "make_critic", "action_bounds"]
+
+
+def _carries_grad(t: torch.Tensor) -> bool:
+    """``t.requires_grad``, looking through vmap's batching wrappers (SACLoss vmaps its Q heads
+    over their stacked parameters, and a batched wrapper reports ``requires_grad=False``)."""
+    from torch._C import _functorch
+
+    while _functorch.is_batchedtensor(t):
+        t = _functorch.get_unwrapped(t)
+    return t.requires_grad
 
 
 def _positive_int(name, v, who):
@@ -78,6 +102,7 @@ class ActorNet(nn.Module):
         depth: int = 4,
         measurement_dim: int = 128,
         log_std_bounds: Sequence[float] = (-10.0, 2.0),
+        state_scale=None,
     ):
         super().__init__()
         who = "make_actor"
@@ -92,7 +117,7 @@ class ActorNet(nn.Module):
             )
         self.log_std_min, self.log_std_max = lo, hi
         self.action_dim = int(action_low.shape[-1])
-        self.measurement = MeasurementEncoder(state_dim, measurement_dim)
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale)
         self.mlp = MLP(
             in_features=latent_dim + measurement_dim,
             out_features=2 * self.action_dim,
@@ -132,9 +157,12 @@ class QNet(nn.Module):
         hidden: int = 1024,
         depth: int = 4,
         measurement_dim: int = 128,
+        shield_encoder: bool = True,
+        state_scale=None,
     ):
         super().__init__()
         who = "make_critic"
+        self.shield_encoder = shield_encoder
         for name, v in (
             ("latent_dim", latent_dim),
             ("action_dim", action_dim),
@@ -142,7 +170,7 @@ class QNet(nn.Module):
             ("depth", depth),
         ):
             _positive_int(name, v, who)
-        self.measurement = MeasurementEncoder(state_dim, measurement_dim)
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale)
         self.mlp = MLP(
             in_features=latent_dim + measurement_dim + action_dim,
             out_features=1,
@@ -154,6 +182,10 @@ class QNet(nn.Module):
     def forward(
         self, latent: torch.Tensor, state: torch.Tensor, action: torch.Tensor
     ) -> torch.Tensor:
+        # The weight as bound now: SACLoss swaps the parameters in functionally (tensordict's
+        # to_module), so self.parameters() would not see the tensors of this call.
+        if self.shield_encoder and torch.is_grad_enabled() and not _carries_grad(self.mlp[-1].weight):
+            latent = latent.detach()  # frozen Q (SACLoss.actor_loss): the encoder gets no actor gradient
         return self.mlp(torch.cat([latent, self.measurement(state), action], dim=-1))
 
 
@@ -168,15 +200,20 @@ def make_actor(
     measurement_dim: int = 128,
     log_std_bounds: Sequence[float] = (-10.0, 2.0),
     action_key="action",
+    state_scale=None,
 ) -> ProbabilisticActor:
     """SAC actor: reads ``latent_key`` (B, latent_dim) and ``state_key`` (B, state_dim), writes
     "loc", "scale", ``action_key`` (in the spec's bounds) and "action_log_prob".
 
     Samples by default (``default_interaction_type=RANDOM``, as TorchRL's SAC recipe); wrap calls
     in ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mean action. The net is
-    ``actor.module[0].module`` (an :class:`ActorNet`)."""
+    ``actor.module[0].module`` (an :class:`ActorNet`). A batched spec (``env.action_spec`` of a
+    batched env) is reduced to one unbatched row: ``actor.spec`` has shape ``(action_dim,)``, so
+    ``SACLoss(target_entropy="auto")`` gets −action_dim. ``state_scale``: see
+    :class:`~sacfae.modules.MeasurementEncoder`."""
     low, high = action_bounds(action_spec)
-    net = ActorNet(latent_dim, state_dim, low, high, hidden, depth, measurement_dim, log_std_bounds)
+    action_spec = Bounded(low, high, shape=low.shape, dtype=low.dtype, device=low.device)
+    net = ActorNet(latent_dim, state_dim, low, high, hidden, depth, measurement_dim, log_std_bounds, state_scale)
     params = TensorDictModule(net, in_keys=[latent_key, state_key], out_keys=["loc", "scale"])
     return ProbabilisticActor(
         params,
@@ -202,8 +239,13 @@ def make_critic(
     depth: int = 4,
     measurement_dim: int = 128,
     out_key="state_action_value",
+    shield_encoder: bool = True,
+    state_scale=None,
 ) -> ValueOperator:
     """ONE Q net as a TensorDictModule (``ValueOperator``) reading ``latent_key``, ``state_key``,
-    ``action_key`` and writing ``out_key`` (B, 1). ``SACLoss(num_qvalue_nets=2)`` makes the twin."""
-    net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim)
+    ``action_key`` and writing ``out_key`` (B, 1). ``SACLoss(num_qvalue_nets=2)`` makes the twin
+    heads from copies of its parameters, so this module itself is never trained: get a trained
+    head back with ``sacfae.loss.SACFAELoss.trained_critic``. ``shield_encoder``: with frozen Q
+    parameters (``SACLoss.actor_loss``) the latent is detached; see the module docstring."""
+    net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim, shield_encoder, state_scale)
     return ValueOperator(net, in_keys=[latent_key, state_key, action_key], out_keys=[out_key])

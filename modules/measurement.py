@@ -5,6 +5,12 @@ in the default env) to 128 features.
 Paper Fig. 3: "Each linear layer is followed by a SiLU activation function", so both linear
 layers are followed by SiLU here, the output one included (its output is concatenated with the
 encoder's features and fed to further linear layers, so no bounded output is needed).
+
+``state_scale`` (optional, one factor per entry) multiplies the state before the first layer:
+the goal vector is metres up to the goal distance (20), velocities m/s, accelerations m/s², so
+a fixed scale brings every entry to about [-1, 1] (``ForestNavEnv.state_scale`` gives one). It is
+a buffer: saved in the state dict and exported with the network. The paper does not say how
+its measurements were scaled.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ class MeasurementEncoder(nn.Module):
         hidden_dim: width of the hidden layer; defaults to ``out_dim``.
     """
 
-    def __init__(self, in_dim: int, out_dim: int = 128, hidden_dim: int | None = None):
+    def __init__(self, in_dim: int, out_dim: int = 128, hidden_dim: int | None = None,
+                 state_scale=None):
         super().__init__()
         hidden_dim = out_dim if hidden_dim is None else hidden_dim
         for name, v in (("in_dim", in_dim), ("out_dim", out_dim), ("hidden_dim", hidden_dim)):
@@ -34,10 +41,20 @@ class MeasurementEncoder(nn.Module):
         self.net = nn.Sequential(
             nn.Linear(in_dim, hidden_dim), nn.SiLU(), nn.Linear(hidden_dim, out_dim), nn.SiLU()
         )
+        if state_scale is None:
+            self.state_scale = None
+        else:
+            scale = torch.as_tensor(state_scale, dtype=torch.float32).flatten()
+            if scale.shape != (in_dim,) or not bool(torch.isfinite(scale).all() and (scale > 0).all()):
+                raise ValueError(f"MeasurementEncoder: state_scale must hold {in_dim} finite values > 0, "
+                                 f"got {state_scale!r}")
+            self.register_buffer("state_scale", scale)
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
         if state.shape[-1] != self.in_dim:
             raise ValueError(
                 f"MeasurementEncoder expects (..., {self.in_dim}), got shape {tuple(state.shape)}"
             )
+        if self.state_scale is not None:
+            state = state * self.state_scale
         return self.net(state)

@@ -97,7 +97,7 @@ class RAEEncoder(nn.Module):
         self.head = LatentHead(int(torch.Size(self.conv_output_shape).numel()), self.feature_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        check_batch(x, self.in_shape, type(self).__name__)
+        check_batch(x, self.in_shape, type(self).__name__, next(self.parameters()).dtype)
         return self.head(self.convs(x))
 
 

@@ -92,7 +92,7 @@ class ViTEncoder(nn.Module):
         self.head = LatentHead(embed_dim, self.feature_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        check_batch(x, self.in_shape, "ViTEncoder")
+        check_batch(x, self.in_shape, "ViTEncoder", next(self.parameters()).dtype)
         tokens = self.patch_embed(x).flatten(2).transpose(1, 2)  # (B, N, E)
         if self.pooling == "cls":
             tokens = torch.cat([self.cls_token.expand(x.shape[0], -1, -1), tokens], dim=1)

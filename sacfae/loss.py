@@ -177,6 +177,21 @@ class SACFAELoss(nn.Module):
             batch_size=[],
         )
 
+    def trained_critic(self, index: int = 0) -> TensorDictModuleBase:
+        """A copy of the critic module holding the trained parameters of Q head ``index`` (0 or 1).
+
+        ``SACLoss`` trains copies of the critic it was given (its ``qvalue_network_params``); the
+        module passed in keeps its initial weights. The copy reads the same keys."""
+        params = self.sac.qvalue_network_params
+        count = params.batch_size[0] if params.batch_size else 1
+        if not (isinstance(index, int) and 0 <= index < count):
+            raise ValueError(f"index must be an int in [0, {count}), got {index!r}")
+        critic = copy.deepcopy(self.sac.qvalue_network)
+        params[index].detach().clone().to_module(critic)
+        for p in critic.parameters():
+            p.requires_grad_(True)
+        return critic
+
     def clear_cache(self) -> None:
         """Drop SACLoss's cached detached parameter views (after ``load_state_dict``)."""
         self.sac.__dict__.pop("_cache", None)

@@ -78,14 +78,23 @@ def test_cnn_has_no_reconstruction_and_same_routing():
     assert float(loss(batch())["loss_reconstruction"]) == 0.0
 
 
-def test_actor_loss_would_reach_encoder_without_the_detach():
-    """The routing test can fail: feeding SACLoss's actor loss the live latent (what a naive
-    ``SACLoss.forward`` does) leaks gradient into the encoder."""
-    loss = build("fae")
-    td = loss.encode(batch())
-    loss_actor, _ = loss.sac.actor_loss(td)
-    loss_actor.backward()
-    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in loss.encoder.parameters())
+def test_actor_loss_would_reach_encoder_without_the_shield():
+    """The routing test can fail: with the critic's shield off, feeding SACLoss's actor loss the
+    live latent (what a naive ``SACLoss.forward`` does) leaks gradient into the encoder; with the
+    shield (the default) the same call leaves the encoder alone."""
+    for shield, leaks in ((False, True), (True, False)):
+        torch.manual_seed(0)
+        spec = Bounded(-1.0, 1.0, (ACTION_DIM,))
+        encoder = mf.make_encoder_module("fae", IN_SHAPE, FEATURES, stages=2)
+        actor = make_actor(FEATURES, STATE_DIM, spec, hidden=32, depth=2, measurement_dim=8)
+        critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, hidden=32, depth=2, measurement_dim=8,
+                             shield_encoder=shield)
+        loss = SACFAELoss(encoder, actor, critic, action_spec=spec)
+        td = loss.encode(batch())
+        loss_actor, _ = loss.sac.actor_loss(td)
+        loss_actor.backward()
+        reached = any(p.grad is not None and p.grad.abs().sum() > 0 for p in loss.encoder.parameters())
+        assert reached == leaks, shield
 
 
 def test_groups_are_disjoint_and_cover_every_trainable_parameter():

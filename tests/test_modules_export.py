@@ -1,5 +1,6 @@
 """Deployment export: ONNX and TorchScript policies give the eager deterministic action."""
 
+import importlib.util
 import warnings
 
 import pytest
@@ -39,7 +40,11 @@ def _eager_action(encoder, actor, depth, state):
     return td["action"]
 
 
-@pytest.mark.parametrize("suffix", [".onnx", ".pt"])
+HAVE_ONNX = all(importlib.util.find_spec(m) is not None for m in ("onnx", "onnxruntime"))
+ONNX = pytest.param(".onnx", marks=pytest.mark.skipif(not HAVE_ONNX, reason='needs the export extra: pip install -e ".[export]"'))
+
+
+@pytest.mark.parametrize("suffix", [ONNX, ".pt"])
 def test_exported_policy_matches_eager(agent, tmp_path, suffix):
     encoder, actor = agent
     depth, state = torch.rand(3, *IN_SHAPE), torch.randn(3, 9)
@@ -68,3 +73,19 @@ def test_export_rejects_unknown_format(agent, tmp_path):
         export_policy(*agent, tmp_path / "policy.bin")
     with pytest.raises(TypeError, match="ActorNet"):
         DeterministicPolicy(agent[0], torch.nn.Linear(2, 2))
+
+
+def test_exported_policy_refuses_integer_depth(agent, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        policy = load_exported(export_policy(*agent, tmp_path / "policy.pt"))
+    depth = (torch.rand(1, *IN_SHAPE) * 255).to(torch.uint8)
+    with pytest.raises(ValueError, match=r"depth is torch.uint8.*float\(\) / 255"):
+        policy(depth, torch.zeros(1, 9))
+
+
+@pytest.mark.skipif(HAVE_ONNX, reason="checks the message shown when the export extra is missing")
+def test_onnx_export_without_onnx_says_what_to_install(agent, tmp_path):
+    with pytest.raises(ModuleNotFoundError, match=r"pip install -e \"\.\[export\]\""):
+        export_policy(*agent, tmp_path / "policy.onnx")
+    assert not (tmp_path / "policy.onnx").exists()
