@@ -142,9 +142,33 @@ class ForestNavEnv(EnvBase):
         return self._state["goal"]
 
     @property
+    def state_scale(self) -> torch.Tensor:
+        """Factors ``(9,)`` that bring each ``state`` entry to about [-1, 1]: the goal vector by
+        1 / goal_radius, the velocity by 1 / the largest velocity command, the acceleration by
+        1 / the horizontal acceleration limit (for networks; the env never applies them)."""
+        cfg, p = self.config, self._dyn
+        v_max = max(abs(p.vx_range[0]), abs(p.vx_range[1]), p.vy_max, p.vz_max) * p.action_scale
+        scales = [1.0 / cfg.goal_radius] * 3 + [1.0 / v_max] * 3 + [1.0 / max(p.max_acc_xy, p.max_acc_z)] * 3
+        return torch.tensor(scales, dtype=torch.float32, device=self.device)
+
+    @property
     def camera_quat(self) -> torch.Tensor:
         """World camera attitudes ``(N, 4)`` wxyz (the camera sits at ``drone.pos``)."""
         return dyn.attitude_quat(self.drone, self.config.camera_tilt)
+
+    def set_obstacle_fraction(self, fraction: float) -> None:
+        """Keep only this share of each forest's obstacles in the forests drawn from now on (a
+        density curriculum: ``ForestConfig.obstacle_fraction``; same geom slots, no scene rebuild).
+
+        Needs ``regenerate_forest_on_reset=True``; the forests of envs already flying are kept
+        until they reset.
+        """
+        if not self.config.regenerate_forest_on_reset:
+            raise ValueError("set_obstacle_fraction needs regenerate_forest_on_reset=True (forests are "
+                             "otherwise drawn once, at seeding)")
+        if isinstance(fraction, bool) or not (isinstance(fraction, (int, float)) and 0.0 <= fraction <= 1.0):
+            raise ValueError(f"obstacle fraction must be a number in [0, 1], got {fraction!r}")
+        self.forest_config = dataclasses.replace(self.forest_config, obstacle_fraction=float(fraction))
 
     def _require_reset(self) -> None:
         if self._state is None:
@@ -267,7 +291,16 @@ class ForestNavEnv(EnvBase):
         if full:
             mask = torch.ones(n, dtype=torch.bool, device=dev)
         else:
-            mask = tensordict.get("_reset").reshape(n).to(dev)
+            mask = tensordict.get("_reset")
+            if mask.numel() != n:
+                raise ValueError(f"ForestNavEnv got a '_reset' mask of shape {tuple(mask.shape)}; expected "
+                                 f"({n}, 1) or ({n},) booleans")
+            if mask.dtype != torch.bool:  # 0/1 numbers are taken as booleans
+                if mask.dtype.is_complex or not bool(((mask == 0) | (mask == 1)).all()):
+                    raise ValueError(f"ForestNavEnv got a '_reset' mask of dtype {mask.dtype} with values "
+                                     "other than 0 and 1; pass booleans (or numbers 0/1)")
+                mask = mask != 0
+            mask = mask.reshape(n).to(dev)
         home, yaw, goal = self._draw_episode_starts()
         if cfg.regenerate_forest_on_reset:
             ids = mask.nonzero().squeeze(1)
@@ -310,6 +343,10 @@ class ForestNavEnv(EnvBase):
     # ------------------------------------------------------------------ step
 
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        expected = (self.num_envs, 4)
+        if tuple(action.shape) != expected:  # shapes are host metadata: no sync
+            raise ValueError(f"ForestNavEnv got an action of shape {tuple(action.shape)}; expected "
+                             f"{expected} (num_envs, [vx, vy, vz, yaw_rate])")
         if self.config.validate_actions:
             bad = ~torch.isfinite(action)
             if not self.config.clip_actions:

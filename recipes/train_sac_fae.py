@@ -32,6 +32,8 @@ def main(argv=None) -> dict:
     cfg, folder, resume = parse_train_args(argv)
     device = resolve_device(cfg)
     torch.manual_seed(cfg.seed)  # the one global seed; the envs own their generators
+    if cfg.train.threads:
+        torch.set_num_threads(cfg.train.threads)
     print(f"training preset={cfg.preset} encoder={cfg.model.encoder} density={cfg.env.density} "
           f"envs={cfg.env.num_envs} episodes={cfg.train.episodes} on {device} -> {folder}")
 
@@ -41,7 +43,7 @@ def main(argv=None) -> dict:
                          seed=cfg.seed + 10_000) if cfg.train.eval_episodes else None)
 
     # modules: encoder (+ decoder for FAE/RAE), actor, ONE critic, built from the env's specs
-    agent = make_agent(cfg, env_specs(env), device)
+    agent = make_agent(cfg, env_specs(env, cfg.model.normalize_state), device)
     policy = make_policy(agent)  # depth -> latent -> detach -> actor
 
     # loss: SACLoss with the encoder outside it, reconstruction, two-rate target updates

@@ -66,6 +66,10 @@ class ModelConfig:
     """Hidden layers of the actor and critic MLPs (paper §3.3: 4)."""
     measurement_dim: int = 128
     """Measurement-encoder features (Table 1: 128)."""
+    normalize_state: bool = False
+    """Scale the state entries by ``ForestNavEnv.state_scale`` (goal by the goal distance,
+    velocity and acceleration by their limits) before the measurement encoders; the paper does
+    not say how its measurements were scaled."""
 
 
 @dataclass
@@ -129,6 +133,22 @@ class CollectConfig:
 
 
 @dataclass
+class CurriculumConfig:
+    start_fraction: float = 1.0
+    """Share of each training forest's obstacles kept at the first episode (1: no curriculum);
+    ``ForestNavEnv.set_obstacle_fraction``. Evaluation always flies full forests."""
+    episodes: int = 0
+    """Finished episodes over which the share grows linearly from ``start_fraction`` to 1."""
+
+    def fraction(self, episodes_done: int) -> float:
+        """The share of obstacles kept after ``episodes_done`` finished episodes."""
+        if self.episodes <= 0 or self.start_fraction >= 1.0:
+            return 1.0
+        progress = min(1.0, episodes_done / self.episodes)
+        return self.start_fraction + (1.0 - self.start_fraction) * progress
+
+
+@dataclass
 class TrainConfig:
     episodes: int = 1200
     """Training stops after this many finished episodes (the paper trains 1200)."""
@@ -151,6 +171,9 @@ class TrainConfig:
     """Replay each update (forward, backward, Adam step) as one CUDA graph (CUDA only)."""
     autocast: str = "none"
     """``none`` (fp32) or ``bf16``: autocast around the loss computation."""
+    threads: int = 0
+    """CPU threads of torch's intra-op pool (``torch.set_num_threads``); 0 keeps torch's default
+    (one per core). The float results of a CPU run depend on it (reductions split by thread)."""
 
 
 @dataclass
@@ -167,6 +190,7 @@ class Config:
     optim: OptimConfig = field(default_factory=OptimConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     collect: CollectConfig = field(default_factory=CollectConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
 
 
@@ -191,6 +215,25 @@ PRESETS: dict[str, dict[str, Any]] = {
         "train.eval_every": 25,
         "train.eval_episodes": 8,
         "train.checkpoint_every": 20,
+    },
+    "laptop": {
+        "env.density": "medium",
+        "env.num_envs": 8,
+        "env.options": {"width": 64, "height": 48, "regenerate_forest_on_reset": True},
+        "model.feature_dim": 64,
+        "model.hidden": 256,
+        "model.mlp_depth": 2,
+        "model.measurement_dim": 64,
+        "optim.batch_size": 128,
+        "optim.updates_per_episode": 100,
+        "optim.max_updates_per_round": 800,
+        "optim.init_random_steps": 2000,
+        "collect.episodes_per_round": 4,
+        "collect.max_steps_per_round": 400,
+        "train.episodes": 800,
+        "train.eval_every": 50,
+        "train.eval_episodes": 16,
+        "train.checkpoint_every": 50,
     },
     "smoke": {
         "env.density": "empty",
@@ -296,6 +339,16 @@ def _validate(cfg: Config) -> None:
     for key, value in flat.items():
         if value <= 0:
             raise ConfigError(f"{key}={value!r} must be > 0")
+    if not 0.0 <= cfg.curriculum.start_fraction <= 1.0:
+        raise ConfigError(f"curriculum.start_fraction={cfg.curriculum.start_fraction!r} must be in [0, 1]")
+    if cfg.curriculum.episodes < 0:
+        raise ConfigError(f"curriculum.episodes={cfg.curriculum.episodes!r} must be >= 0")
+    if cfg.curriculum.start_fraction < 1.0 and cfg.curriculum.episodes > 0 and \
+            not cfg.env.options.get("regenerate_forest_on_reset", False):
+        raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs env.options "
+                          "regenerate_forest_on_reset=true: forests are otherwise drawn once")
+    if cfg.train.threads < 0:
+        raise ConfigError(f"train.threads={cfg.train.threads!r} must be >= 0 (0: torch's default)")
     for key in ("loss.tau_encoder", "loss.tau_qvalue"):
         value = getattr(cfg.loss, key.split(".")[1])
         if not 0.0 < value <= 1.0:

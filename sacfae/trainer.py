@@ -35,7 +35,7 @@ from .logging import RunLogger, plot_learning_curve
 
 BEST_POLICY = "best_policy.pt"
 TRAIN_KEYS = ("episodes", "env_steps", "updates", "success_rate", "crash_rate", "timeout_rate",
-              "return", "length", "mean_speed", "replay_size")
+              "return", "length", "mean_speed", "replay_size", "obstacle_fraction")
 EVAL_KEYS = ("success_rate", "crash_rate", "timeout_rate", "return", "length", "spl",
              "mean_speed")
 LOSS_LOG = (*LOSS_KEYS, "alpha", "entropy", "td_error", "reconstruction_mse")
@@ -214,6 +214,9 @@ class Trainer:
         last_eval = None
         while c["episodes"] < tc.episodes:
             self.loss.eval()
+            fraction = cfg.curriculum.fraction(c["episodes"])
+            if fraction < 1.0 or cfg.curriculum.episodes > 0:
+                self.env.set_obstacle_fraction(fraction)
             t0 = time.perf_counter()
             stats = self.collector.collect(cfg.collect.episodes_per_round,
                                            cfg.collect.max_steps_per_round)
@@ -251,6 +254,7 @@ class Trainer:
             if do_eval or do_ckpt or c["rounds"] % tc.log_every == 0:
                 row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}
                 row["train/replay_size"] = float(len(self.replay))
+                row["train/obstacle_fraction"] = fraction
                 for k, v in summarize(window).items():
                     if k != "episodes" and f"train/{k}" in self.logger.keys:
                         row[f"train/{k}"] = v

@@ -60,7 +60,7 @@ def test_bad_values_rejected(key, value, match):
 
 
 def test_unknown_preset():
-    with pytest.raises(ConfigError, match="accepted: paper, quick, smoke"):
+    with pytest.raises(ConfigError, match="accepted: paper, quick, laptop, smoke"):
         make_config("fast")
 
 
