@@ -3,7 +3,9 @@ TorchRL environment and a Gymnasium adapter.
 
 Design (one concern per file; data flows top to bottom)::
 
+    forest_config.py  ForestConfig and its styles (wild, sparse): kinds, sizes, densities
     forest.py      seeded, vectorised forest generator -> padded geom tensors (N, G, ...)
+    difficulty.py  how hard a forest is to cross blind: the blocked share of the straight path
     mjcf.py        geom tensors <-> MJCF text (write a forest for MuJoCo's viewer)
     geometry.py    quaternion / rotation helpers (wxyz, batched torch), GEOM_NONE
     mujoco_import.py  MjModel -> geom tensors + world-frame triangles (meshes, height fields)
@@ -16,12 +18,14 @@ Design (one concern per file; data flows top to bottom)::
     screen_bins.py per-frame screen-space bins: which geoms each image tile can see, sorted by
                    depth (the camera's first-level acceleration; BVH fallback in full tiles)
     clearance.py   clearance kernel + launcher: distance from N points to the nearest surface
-    camera.py      DepthCamera: intrinsics (SPEC §2), mounting, poses (N,3)+(N,4 wxyz) ->
-                   depth (N,H,W) float32 metres; preallocated buffers, CUDA-graph capture
+    camera.py      CameraConfig; DepthCamera: intrinsics (SPEC §2), poses (N,3)+(N,4 wxyz) ->
+                   depth (N,H,W) float32 metres, sensor noise; preallocated buffers, CUDA graph
     noise.py       sensor noise models (Gaussian per paper §4.1, range-proportional, dropout)
-    nav_config.py  NavConfig: every env parameter, documented, with presets
-    dynamics.py    first-order body-velocity / yaw-rate tracking with acceleration limits
-    rewards.py     pure functions: the named reward terms of paper eq. (1)-(3)
+    config_tree.py the one config parser: typed dataclass trees overridden by dotted keys, JSON
+    nav_config.py  NavConfig: every env parameter as one typed tree (task, camera, dynamics,
+                   reward, forest sections, each owned by its file), with presets
+    dynamics.py    DynamicsConfig; first-order body-velocity / yaw-rate tracking with limits
+    rewards.py     RewardConfig; pure functions: the named reward terms of paper eq. (1)-(3)
     navigation.py  ForestNavEnv (TorchRL EnvBase, batch [N]); frame stacking and 10/20 Hz timing
     gym_adapter.py Gymnasium single and vector adapters
     registration.py  registers "sacfae/ForestNav-v0" on import (strings only: cheap)
@@ -47,13 +51,20 @@ _LAZY = {
     "GEOM_NONE": ".scene",
     "UnsupportedGeomError": ".scene",
     "DepthCamera": ".camera",
+    "CameraConfig": ".nav_config",
     "GaussianNoise": ".noise",
     "NoiseConfig": ".noise",
     "generate_forest": ".forest",
-    "ForestConfig": ".forest",
-    "DENSITIES": ".forest",
+    "ForestConfig": ".forest_config",
+    "DENSITY_NAMES": ".forest_config",
     "ForestNavEnv": ".navigation",
-    "NavConfig": ".navigation",
+    "EPISODE_KEYS": ".navigation",
+    "NavConfig": ".nav_config",
+    "TaskConfig": ".nav_config",
+    "DynamicsConfig": ".dynamics",
+    "RewardConfig": ".rewards",
+    "REWARD_TERMS": ".rewards",
+    "ConfigError": ".config_tree",
 }
 
 __all__ = sorted(_LAZY)

@@ -1,4 +1,5 @@
-"""DepthCamera: N pinhole z-depth cameras over a :class:`~sacfae.envs.Scene` (SPEC §2).
+"""DepthCamera: N pinhole z-depth cameras over a :class:`~sacfae.envs.Scene` (SPEC §2), as a
+:class:`~sacfae.envs.nav_config.CameraConfig` (``NavConfig.camera``) describes them.
 
 Intrinsics: square pixels, ``fx = fy = (W/2) / tan(hfov/2)``, ``cx = W/2``, ``cy = H/2``; rays
 through pixel centres; row 0 is the top, column 0 the left. Defaults 160×120, 120° HFOV
@@ -27,47 +28,39 @@ import torch
 import warp as wp
 
 from . import render
-from .noise import GaussianNoise, NoiseConfig
+from .nav_config import ACCELS, CameraConfig
+from .noise import GaussianNoise
 from .scene import Scene
 from .screen_bins import ScreenBins
 
-# How rays find the analytic geoms: "bins" (per-frame screen-space bins, BVH fallback in crowded
-# tiles; envs/screen_bins.py) or "bvh" (the grouped BVH walked per ray). Same image either way.
-ACCELS = ("bins", "bvh")
-
-
 class DepthCamera:
-    """Batched z-depth camera: one camera per env of ``scene``."""
+    """Batched z-depth camera: one camera per env of ``scene``, as ``config`` describes it.
 
-    def __init__(self, scene: Scene, width: int = 160, height: int = 120, hfov_deg: float = 120.0,
-                 near: float = 0.1, far: float = 15.0, noise: NoiseConfig | GaussianNoise | None = None,
-                 validate: bool = True, cuda_graph: bool = True, accel: str = "bins",
-                 bin_size: tuple[int, int] = (16, 8), bin_capacity: int = 32):
+    ``config.noise`` is applied by :meth:`render` when a generator is passed (the env passes its
+    own); ``config.depth_period`` / ``frame_stack`` are the env's business. ``validate``,
+    ``cuda_graph``, ``bin_size`` and ``bin_capacity`` tune the renderer, not the image.
+    """
+
+    def __init__(self, scene: Scene, config: CameraConfig | None = None, *, validate: bool = True,
+                 cuda_graph: bool = True, bin_size: tuple[int, int] = (16, 8), bin_capacity: int = 32):
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a sacfae.envs.Scene, got {type(scene).__name__}")
-        for name, value in (("width", width), ("height", height)):
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-        if not (0.0 < hfov_deg < 180.0):
-            raise ValueError(f"hfov_deg must lie in (0, 180), got {hfov_deg!r}")
-        if not (0.0 <= near < far and math.isfinite(far)):
-            raise ValueError(f"need 0 <= near < far < inf, got near={near!r}, far={far!r}")
-        if isinstance(noise, NoiseConfig):
-            noise = GaussianNoise(noise)
-        elif noise is not None and not isinstance(noise, GaussianNoise):
-            raise TypeError(f"noise must be None, a NoiseConfig or a GaussianNoise, got {type(noise).__name__}")
-        if accel not in ACCELS:
-            raise ValueError(f"accel must be one of {ACCELS}, got {accel!r}")
+        config = CameraConfig() if config is None else config
+        if not isinstance(config, CameraConfig):
+            raise TypeError(f"config must be a CameraConfig, got {type(config).__name__}")
+        self.config = config
+        width, height = config.width, config.height
         self.scene, self.width, self.height = scene, width, height
-        self.hfov_deg, self.near, self.far, self.noise, self.validate = float(hfov_deg), float(near), float(far), noise, validate
-        self._fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+        self.hfov_deg, self.near, self.far, self.validate = config.hfov_deg, config.near, config.far, validate
+        self.noise = GaussianNoise(config.noise) if config.noise.active else None
+        self._fx = (width / 2.0) / math.tan(math.radians(config.hfov_deg) / 2.0)
         N, dev = scene.num_envs, scene.device
         self._buf = torch.empty(N, height, width, device=dev, dtype=torch.float32)
         self._pos = torch.zeros(N, 3, device=dev)
         self._quat = torch.zeros(N, 4, device=dev)
-        self.accel = accel
+        self.accel = config.accel
         self.bins = (ScreenBins(N, scene.geom_type.shape[1], width, height, scene.warp.device, bin_size, bin_capacity)
-                     if accel == "bins" else None)
+                     if self.accel == "bins" else None)
         self._use_graph = cuda_graph and dev.type == "cuda"
         self._graph = None
         self._graph_version = -1
@@ -124,9 +117,9 @@ class DepthCamera:
                out: torch.Tensor | None = None) -> torch.Tensor:
         """Depth images ``(N, H, W)`` float32 metres for camera poses ``pos (N, 3)``, ``quat (N, 4)`` wxyz.
 
-        ``generator`` drives the sensor noise (if any). ``out``, if given, must be a contiguous
-        float32 ``(N, H, W)`` tensor on the scene's device and is filled and returned; otherwise a
-        new tensor is returned.
+        With a ``generator`` the configured sensor noise is added (:meth:`add_noise_`); without
+        one the image is clean. ``out``, if given, must be a contiguous float32 ``(N, H, W)``
+        tensor on the scene's device and is filled and returned; otherwise a new tensor is returned.
         """
         pos = self._check("pos", pos, 3)
         quat = self._check("quat", quat, 4)
@@ -149,9 +142,16 @@ class DepthCamera:
         else:
             render.launch_depth(self.scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
                                 self.intrinsics, wp.from_torch(out), bins=self.bins)
-        if self.noise is not None:
-            self.noise.apply_(out, self.near, self.far, generator)
+        if generator is not None:
+            self.add_noise_(out, generator)
         return out
+
+    def add_noise_(self, depth: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """Add the configured sensor noise to clean ``depth`` (metres) in place, clipped to
+        [near, far]; a no-op when the config has none."""
+        if self.noise is not None:
+            self.noise.apply_(depth, self.near, self.far, generator)
+        return depth
 
     def _launch_buffers(self) -> None:
         render.launch_depth(self.scene, wp.from_torch(self._pos, dtype=wp.vec3),
@@ -182,4 +182,4 @@ class DepthCamera:
 
     def __repr__(self) -> str:
         return (f"DepthCamera({self.width}x{self.height}, hfov={self.hfov_deg}°, near={self.near}, "
-                f"far={self.far}, noise={self.noise}, accel={self.accel!r}, envs={self.scene.num_envs})")
+                f"far={self.far}, noise={self.config.noise}, accel={self.accel!r}, envs={self.scene.num_envs})")

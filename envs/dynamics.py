@@ -1,9 +1,8 @@
 """Drone dynamics: body-frame velocity / yaw-rate commands tracked by a first-order response with
 acceleration limits (SPEC §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
 
-Pure torch functions over a small state dataclass, batched over N envs on any device. The
-defaults of every parameter live in :class:`sacfae.envs.NavConfig` (one place); the functions here
-take a :class:`DynamicsParams` without defaults.
+Pure torch functions over a small state dataclass, batched over N envs on any device. Every
+parameter, with its default, is a field of :class:`DynamicsConfig` (``NavConfig.dynamics``).
 
 Model (per env, world frame z up, body frame FLU, level body with yaw only)::
 
@@ -39,35 +38,59 @@ GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
-class DynamicsParams:
-    """Parameters of :func:`step_dynamics` and :func:`action_to_command` (see NavConfig for meaning
-    and defaults)."""
+class DynamicsConfig:
+    """The drone's command map and response (the ``dynamics`` section of ``NavConfig``)."""
 
-    dt: float
-    action_scale: float
-    vx_range: tuple[float, float]
-    vy_max: float
-    vz_max: float
-    yaw_rate_max: float
-    tau_xy: float
-    tau_z: float
-    tau_yaw: float
-    max_acc_xy: float
-    max_acc_z: float
-    max_yaw_acc: float
-    latency_steps: int
+    dt: float = 0.05
+    """Control period (s): 20 Hz (paper §4.1)."""
+    action_scale: float = 1.0
+    """k: scales every command range (the paper uses k = 1)."""
+    vx_range: tuple[float, float] = (-0.6, 3.0)
+    """Forward velocity command range (m/s) at k = 1: 3·[-0.2, 1.0]; a_x maps affinely onto it."""
+    vy_max: float = 2.0
+    """Lateral velocity command limit (m/s) at k = 1."""
+    vz_max: float = 2.0
+    """Vertical velocity command limit (m/s) at k = 1."""
+    yaw_rate_max: float = 1.6
+    """Yaw-rate command limit (rad/s) at k = 1."""
+    tau_xy: float = 0.25
+    """Time constant (s) of the horizontal velocity response."""
+    tau_z: float = 0.25
+    """Time constant (s) of the vertical velocity response."""
+    tau_yaw: float = 0.15
+    """Time constant (s) of the yaw-rate response."""
+    max_acc_xy: float = 6.0
+    """Horizontal acceleration limit (m/s²), about a 31° tilt."""
+    max_acc_z: float = 4.0
+    """Vertical acceleration limit (m/s²)."""
+    max_yaw_acc: float = 6.0
+    """Yaw acceleration limit (rad/s²)."""
+    latency_steps: int = 0
+    """Command latency in control steps (realism ladder; 0 = applied at the next step)."""
+    camera_tilt: bool = False
+    """Tilt body and camera with the acceleration (quadrotor thrust direction); False = level."""
 
     def __post_init__(self):
         for name in ("dt", "action_scale", "vy_max", "vz_max", "yaw_rate_max", "tau_xy", "tau_z",
                      "tau_yaw", "max_acc_xy", "max_acc_z", "max_yaw_acc"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"dynamics parameter {name} must be a finite number > 0, got {value!r}")
+                raise ValueError(f"DynamicsConfig.{name} must be a finite number > 0, got {value!r}")
         lo, hi = self.vx_range
         if not lo < hi:
-            raise ValueError(f"vx_range must be (low, high) with low < high, got {self.vx_range!r}")
+            raise ValueError(f"DynamicsConfig.vx_range must be (low, high) with low < high, got {self.vx_range!r}")
         if not (isinstance(self.latency_steps, int) and self.latency_steps >= 0):
-            raise ValueError(f"latency_steps must be an int >= 0, got {self.latency_steps!r}")
+            raise ValueError(f"DynamicsConfig.latency_steps must be an int >= 0, got {self.latency_steps!r}")
+
+    def command_limits(self) -> tuple[tuple[float, float], float, float, float]:
+        """The physical command ranges with k applied: ``(vx_low, vx_high), vy_max, vz_max, yaw_rate_max``."""
+        k = self.action_scale
+        return (k * self.vx_range[0], k * self.vx_range[1]), k * self.vy_max, k * self.vz_max, k * self.yaw_rate_max
+
+    def max_speed(self) -> float:
+        """The largest velocity command on any axis (m/s), k applied."""
+        (lo, hi), vy, vz, _ = self.command_limits()
+        return max(abs(lo), abs(hi), vy, vz)
 
 
 @dataclass
@@ -105,19 +128,23 @@ class DroneState:
         return DroneState(**out)
 
 
-def action_to_command(action: torch.Tensor, params: DynamicsParams) -> torch.Tensor:
+def action_to_command(action: torch.Tensor, params: DynamicsConfig) -> torch.Tensor:
     """Map actions ``a (N,4) in [-1,1]`` to body commands ``(vx, vy, vz, yaw_rate)`` (paper §3.2.2).
 
     vx is the affine map of [-1, 1] onto ``k * vx_range`` (k·3·[-0.2, 1.0] = [-0.6, 3.0] m/s for
     k = 1), vy and vz are ``a * k * 2`` m/s, yaw_rate is ``a * k * 1.6`` rad/s.
     """
-    k = params.action_scale
-    lo, hi = params.vx_range
-    vx = k * (lo + 0.5 * (action[..., 0] + 1.0) * (hi - lo))
-    vy = k * params.vy_max * action[..., 1]
-    vz = k * params.vz_max * action[..., 2]
-    yaw_rate = k * params.yaw_rate_max * action[..., 3]
-    return torch.stack([vx, vy, vz, yaw_rate], dim=-1)
+    (lo, hi), vy_max, vz_max, yaw_max = params.command_limits()
+    vx = lo + 0.5 * (action[..., 0] + 1.0) * (hi - lo)
+    return torch.stack([vx, vy_max * action[..., 1], vz_max * action[..., 2], yaw_max * action[..., 3]], dim=-1)
+
+
+def command_to_action(command: torch.Tensor, params: DynamicsConfig) -> torch.Tensor:
+    """Inverse of :func:`action_to_command`, clamped into ``[-1, 1]`` (for scripted controllers)."""
+    (lo, hi), vy_max, vz_max, yaw_max = params.command_limits()
+    vx = 2.0 * (command[..., 0] - lo) / (hi - lo) - 1.0
+    action = torch.stack([vx, command[..., 1] / vy_max, command[..., 2] / vz_max, command[..., 3] / yaw_max], dim=-1)
+    return action.clamp(-1.0, 1.0)
 
 
 def body_to_world(yaw: torch.Tensor, v_body: torch.Tensor) -> torch.Tensor:
@@ -145,7 +172,7 @@ def _first_order_gain(tau: float, dt: float) -> float:
     return (1.0 - math.exp(-dt / tau)) / dt
 
 
-def step_dynamics(state: DroneState, command: torch.Tensor, params: DynamicsParams) -> DroneState:
+def step_dynamics(state: DroneState, command: torch.Tensor, params: DynamicsConfig) -> DroneState:
     """Advance ``state`` by one control step of ``params.dt`` under body ``command (N,4)``.
 
     See the module docstring for the model. Returns a new :class:`DroneState`; ``state`` is not

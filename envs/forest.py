@@ -38,27 +38,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import mujoco
 import torch
 
 from .forest_config import (DENSITY_NAMES, FOREST_STYLES, OBSTACLE_KINDS, PAPER_DENSITIES, PARTS, ForestConfig,
                             forest_geom_count, forest_layout, forest_obstacle_count, forest_obstacle_counts,
                             style_densities)
-from .geometry import GEOM_NONE, quat_to_matrix, yaw_matrix
+from .geometry import GEOM_NONE, GeomType, quat_to_matrix, yaw_matrix
 
-__all__ = ["DENSITIES", "DENSITY_NAMES", "FOREST_STYLES", "OBSTACLE_KINDS", "PAPER_DENSITIES", "PARTS",
+__all__ = ["DENSITY_NAMES", "FOREST_STYLES", "OBSTACLE_KINDS", "PAPER_DENSITIES", "PARTS",
            "ForestConfig", "forest_geom_count", "forest_layout", "forest_obstacle_count",
            "forest_obstacle_counts", "generate_forest", "style_densities"]
 
-DENSITIES = style_densities("wild")
-"""Obstacles per m² of the default (``wild``) style's three scenes."""
-
-_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
-_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
-_CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
-_ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
-_CYLINDER = int(mujoco.mjtGeom.mjGEOM_CYLINDER)
-_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+_PLANE, _CAPSULE, _ELLIPSOID = int(GeomType.PLANE), int(GeomType.CAPSULE), int(GeomType.ELLIPSOID)
+_CYLINDER, _BOX = int(GeomType.CYLINDER), int(GeomType.BOX)
 
 # Base colours (RGBA) of each part; each obstacle's colour is jittered by ``colour_jitter``.
 _COLOURS = {

@@ -268,6 +268,15 @@ class ForestConfig:
             if not ok:
                 raise ValueError(f"ForestConfig.{name} must be a (low, high) pair with {bound}, got {value!r}")
 
+    def config_replace(self, **changes) -> "ForestConfig":
+        """``dataclasses.replace``, except that a change of ``style`` resets every field the
+        style sets (to the new style's values) unless ``changes`` names it too."""
+        if "style" in changes and changes["style"] != self.style:
+            styled = set(FOREST_STYLES.get(changes["style"], {}))
+            kept = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in styled}
+            return ForestConfig(**{**kept, **changes})
+        return dataclasses.replace(self, **changes)
+
     @property
     def density_per_m2(self) -> float:
         """The density resolved to obstacles per m² (names through the style's table)."""

@@ -6,16 +6,35 @@ maps geom/body-frame vectors to the world frame (``v_world = R @ v_body``, MuJoC
 ``geom_xmat``/``xmat`` reshaped to 3x3). ``quat_rotate(q, v)`` equals ``quat_to_matrix(q) @ v``.
 The test suite checks each one against ``mujoco.mju_*``.
 
-``GEOM_NONE`` is the project's marker for padding/disabled geom slots in the padded geom tensors
-(``geom_type == -1``). It is deliberately not ``mujoco.mjtGeom.mjGEOM_NONE`` (1001): a negative
-code can never be mistaken for a real geom type.
+:class:`GeomType` is the one list of geom codes: MuJoCo's ``mjtGeom`` values (a test checks them
+against ``mujoco``) plus ``NONE`` (-1, ``GEOM_NONE``), the project's marker for padding/disabled
+slots in the padded geom tensors. It is deliberately not ``mujoco.mjtGeom.mjGEOM_NONE`` (1001): a
+negative code can never be mistaken for a real geom type.
 """
 
 from __future__ import annotations
 
+import enum
+
 import torch
 
-GEOM_NONE = -1
+
+class GeomType(enum.IntEnum):
+    """Geom type codes of the scene tensors (``geom_type``): MuJoCo's ``mjtGeom``, and NONE."""
+
+    NONE = -1
+    PLANE = 0
+    HFIELD = 1
+    SPHERE = 2
+    CAPSULE = 3
+    ELLIPSOID = 4
+    CYLINDER = 5
+    BOX = 6
+    MESH = 7
+
+
+GEOM_NONE = int(GeomType.NONE)
+"""Padding / disabled slot (``GeomType.NONE``)."""
 
 
 def _check_last_dim(name: str, t: torch.Tensor, size: int) -> None:

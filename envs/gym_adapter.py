@@ -1,8 +1,8 @@
 """Gymnasium adapters of :class:`sacfae.envs.ForestNavEnv`: ``"sacfae/ForestNav-v0"``.
 
 - :class:`ForestNavGymEnv`: a single-env ``gymnasium.Env`` over ``ForestNavEnv(num_envs=1)``.
-  Observation ``Dict(depth=Box(0, 1, (4, 120, 160), float32), state=Box(-inf, inf, (9,),
-  float32))``, action ``Box(-1, 1, (4,), float32)``; ``info`` holds ``reward_terms`` (the named
+  Observation ``Dict(depth=Box(0, 1, (4, 120, 160), float32), state=Box((9,), float32))`` with
+  finite state bounds from the env's config (``_state_bound``), action ``Box(-1, 1, (4,), float32)``; ``info`` holds ``reward_terms`` (the named
   reward terms of the step) and, at the end of an episode, ``episode`` (ForestNavEnv's
   statistics). ``render_mode="rgb_array"`` returns the newest depth frame as a grey image.
 - :class:`ForestNavVectorEnv`: a ``gymnasium.vector.VectorEnv`` over ``ForestNavEnv(num_envs=N)``
@@ -14,7 +14,8 @@ Registration (``envs/registration.py``) runs on ``import sacfae.envs``: ``import
 then ``gymnasium.make("sacfae/ForestNav-v0")``, or the self-importing form
 ``gymnasium.make("sacfae.envs:sacfae/ForestNav-v0")``; vector form
 ``gymnasium.make_vec("sacfae/ForestNav-v0", num_envs=N)``. Keyword arguments go to
-ForestNavEnv (``density``, ``device``, ``seed`` and any NavConfig field).
+ForestNavEnv (``device``, ``seed``, ``preset`` and NavConfig sections, e.g.
+``forest={"density": "simple"}, task={"max_steps": 200}``).
 """
 
 from __future__ import annotations
@@ -32,13 +33,24 @@ __all__ = ["ENV_ID", "ForestNavGymEnv", "ForestNavVectorEnv", "register_envs"]
 
 def _single_spaces(env) -> tuple[spaces.Dict, spaces.Box]:
     depth_shape = tuple(env.observation_spec["depth"].shape[1:])
-    state_shape = tuple(env.observation_spec["state"].shape[1:])
     obs = spaces.Dict({
         "depth": spaces.Box(0.0, 1.0, depth_shape, np.float32),
-        "state": spaces.Box(-np.inf, np.inf, state_shape, np.float32),
+        "state": spaces.Box(-_state_bound(env.config), _state_bound(env.config), dtype=np.float32),
     })
     act = spaces.Box(-1.0, 1.0, tuple(env.action_spec.shape[1:]), np.float32)
     return obs, act
+
+
+def _state_bound(config) -> np.ndarray:
+    """Finite bounds ``(9,)`` of ``state`` = [goal, velocity, acceleration] in the body frame, with
+    a factor 2 of margin: the goal lies within the flight volume's diagonal; the first-order
+    response never exceeds the largest command, nor the acceleration its limits."""
+    task, dyn, half = config.task, config.dynamics, config.forest.half_extent + config.task.boundary_margin
+    goal = 2.0 * float(np.hypot(2 * np.sqrt(2) * half, task.max_altitude))
+    (lo, hi), vy, vz, _ = dyn.command_limits()
+    speed = 2.0 * float(np.linalg.norm([max(abs(lo), abs(hi)), vy, vz]))
+    acc = 2.0 * max(dyn.max_acc_xy, dyn.max_acc_z)
+    return np.array([goal] * 3 + [speed] * 3 + [acc] * 3, dtype=np.float32)
 
 
 def _numpy(t: torch.Tensor) -> np.ndarray:

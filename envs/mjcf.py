@@ -24,16 +24,16 @@ import mujoco
 import numpy as np
 import torch
 
-from .geometry import GEOM_NONE, matrix_to_quat
+from .geometry import GEOM_NONE, GeomType, matrix_to_quat
 
 # Primitive types that MJCF describes by ``size`` alone (meshes come in through ``triangles``).
 _WRITABLE = {
-    int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
-    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
-    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
-    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
-    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
-    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+    int(GeomType.PLANE): "plane",
+    int(GeomType.SPHERE): "sphere",
+    int(GeomType.CAPSULE): "capsule",
+    int(GeomType.ELLIPSOID): "ellipsoid",
+    int(GeomType.CYLINDER): "cylinder",
+    int(GeomType.BOX): "box",
 }
 _SIZE_COUNT = {"plane": 3, "sphere": 1, "capsule": 2, "ellipsoid": 3, "cylinder": 2, "box": 3}
 
@@ -117,7 +117,7 @@ def geoms_to_mjcf(
         lines.append(f'    <mesh name="{name}_mesh" vertex="{_fmt(vertices.ravel())}" face="{_fmt(faces.ravel())}"/>')
         mesh_geom = f'    <geom name="{name}_mesh" type="mesh" mesh="{name}_mesh" rgba="0.45 0.42 0.36 1"/>'
     # Frame the viewer's default camera and the overview camera on the geoms' bounding box.
-    solid = (types != GEOM_NONE) & (types != int(mujoco.mjtGeom.mjGEOM_PLANE))
+    solid = (types != GEOM_NONE) & (types != int(GeomType.PLANE))
     points = pos[solid] if solid.any() else np.zeros((1, 3))
     if triangles is not None and len(vertices):
         points = np.concatenate([points, vertices])

@@ -16,13 +16,13 @@ import os
 import mujoco
 import numpy as np
 
+from .geometry import GeomType
 from .tessellate import hfield_triangles
 
-_ANALYTIC = {int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_SPHERE),
-             int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
-             int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_BOX)}
-_MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
-_HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+_ANALYTIC = {int(g) for g in (GeomType.PLANE, GeomType.SPHERE, GeomType.CAPSULE, GeomType.ELLIPSOID,
+                               GeomType.CYLINDER, GeomType.BOX)}
+_MESH = int(GeomType.MESH)
+_HFIELD = int(GeomType.HFIELD)
 SUPPORTED = sorted(_ANALYTIC | {_MESH, _HFIELD})
 
 

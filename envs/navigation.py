@@ -54,10 +54,9 @@ from torchrl.envs import EnvBase
 
 from . import dynamics as dyn
 from .camera import DepthCamera
-from .forest import ForestConfig, generate_forest
+from .forest import generate_forest
 from .geometry import quat_rotate_inverse
-from .nav_config import NavConfig
-from .noise import GaussianNoise, NoiseConfig
+from .nav_config import NavConfig, nav_config
 from .rewards import REWARD_TERMS, blind_flight, camera_half_fovs, reward_terms
 from .scene import Scene
 
@@ -72,39 +71,31 @@ def normalize_depth(depth: torch.Tensor, far: float) -> torch.Tensor:
     return (depth / far).clamp_(0.0, 1.0)
 
 
-def _forest_config(density, overrides: dict) -> ForestConfig:
-    accepted = sorted(f.name for f in dataclasses.fields(ForestConfig) if f.name != "density")
-    unknown = sorted(set(overrides) - set(accepted))
-    if "density" in overrides:
-        raise ValueError("set the forest density with ForestNavEnv(density=...), not forest={'density': ...}")
-    if unknown:
-        raise ValueError(f"unknown ForestConfig key(s) {unknown} in forest=...; accepted: {accepted}")
-    return ForestConfig(density=density, **overrides)
-
-
 class ForestNavEnv(EnvBase):
     """Fly from home to a goal 20 m away through a forest, from depth images (paper §3.1).
 
     Args:
         num_envs: N, the batch size.
-        density: forest density, a name of ``sacfae.envs.DENSITIES`` or obstacles per m².
+        config: the :class:`NavConfig` to start from (default ``NavConfig()``).
         device: torch device of every tensor (the scene and renderer live there too).
         seed: seeds the env's generator (forests, goals, noise); see :meth:`_set_seed`.
-        preset: a :data:`sacfae.envs.nav_config.PRESETS` name the overrides start from.
+        preset: a :data:`sacfae.envs.nav_config.PRESETS` name applied to ``config`` first.
         scene: fly in this :class:`~sacfae.envs.Scene` (e.g. ``Scene.from_mujoco(...)`` of your
             own MJCF, ``num_envs`` envs on ``device``) instead of generated forests; it is never
             regenerated, and the flight volume's horizontal limit is still
-            ``forest["half_extent"]`` (default 26 m) + ``boundary_margin``.
-        **config: :class:`NavConfig` fields; unknown keys raise ``ValueError``.
+            ``forest.half_extent`` (default 26 m) + ``task.boundary_margin``.
+        **overrides: sections or fields of :class:`NavConfig`, e.g.
+            ``forest={"density": "simple"}, camera={"width": 64, "height": 48}``; unknown keys and
+            bad values raise ``ConfigError`` (a ``ValueError``) naming the accepted ones.
     """
 
     batch_locked = True
 
-    def __init__(self, num_envs: int = 1, density: str | float = "medium", device="cpu", seed: int = 0,
-                 preset: str = "paper", scene: Scene | None = None, **config):
-        if not (isinstance(num_envs, int) and num_envs >= 1):
+    def __init__(self, num_envs: int = 1, config: NavConfig | None = None, *, device="cpu", seed: int = 0,
+                 preset: str = "paper", scene: Scene | None = None, **overrides):
+        if not (isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs >= 1):
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
-        self.config = NavConfig.from_preset(preset, **config)
+        self.config = nav_config(preset, overrides, base=config)
         cfg = self.config
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         if scene is not None:
@@ -113,17 +104,15 @@ class ForestNavEnv(EnvBase):
             if scene.num_envs != num_envs or scene.device != self.device:
                 raise ValueError(f"scene has {scene.num_envs} envs on {scene.device}; the env needs "
                                  f"{num_envs} on {self.device}")
-            if cfg.regenerate_forest_on_reset:
-                raise ValueError("regenerate_forest_on_reset=True needs generated forests; it cannot be "
+            if cfg.task.regenerate_forest_on_reset:
+                raise ValueError("task.regenerate_forest_on_reset=True needs generated forests; it cannot be "
                                  "used with a scene passed in")
         self._user_scene = scene is not None
         self.scene = scene
         self.num_envs = num_envs
-        self.density = density
-        self.forest_config = _forest_config(density, cfg.forest)
-        self._dyn = cfg.dynamics_params()
-        self._limit_xy = self.forest_config.half_extent + cfg.boundary_margin
-        self._home = torch.tensor([0.0, 0.0, self.config.altitude], device=self.device).expand(num_envs, 3)
+        self.forest_config = cfg.forest  # the forests drawn from now on (set_obstacle_fraction thins them)
+        self._limit_xy = cfg.forest.half_extent + cfg.task.boundary_margin
+        self._home = torch.tensor([0.0, 0.0, cfg.task.altitude], device=self.device).expand(num_envs, 3)
         self._make_spec()
         self._set_seed(seed)
 
@@ -146,15 +135,15 @@ class ForestNavEnv(EnvBase):
         """Factors ``(9,)`` that bring each ``state`` entry to about [-1, 1]: the goal vector by
         1 / goal_radius, the velocity by 1 / the largest velocity command, the acceleration by
         1 / the horizontal acceleration limit (for networks; the env never applies them)."""
-        cfg, p = self.config, self._dyn
-        v_max = max(abs(p.vx_range[0]), abs(p.vx_range[1]), p.vy_max, p.vz_max) * p.action_scale
-        scales = [1.0 / cfg.goal_radius] * 3 + [1.0 / v_max] * 3 + [1.0 / max(p.max_acc_xy, p.max_acc_z)] * 3
+        cfg, p = self.config, self.config.dynamics
+        scales = ([1.0 / cfg.task.goal_radius] * 3 + [1.0 / p.max_speed()] * 3
+                  + [1.0 / max(p.max_acc_xy, p.max_acc_z)] * 3)
         return torch.tensor(scales, dtype=torch.float32, device=self.device)
 
     @property
     def camera_quat(self) -> torch.Tensor:
         """World camera attitudes ``(N, 4)`` wxyz (the camera sits at ``drone.pos``)."""
-        return dyn.attitude_quat(self.drone, self.config.camera_tilt)
+        return dyn.attitude_quat(self.drone, self.config.dynamics.camera_tilt)
 
     def set_obstacle_fraction(self, fraction: float) -> None:
         """Keep only this share of each forest's obstacles in the forests drawn from now on (a
@@ -163,12 +152,20 @@ class ForestNavEnv(EnvBase):
         Needs ``regenerate_forest_on_reset=True``; the forests of envs already flying are kept
         until they reset.
         """
-        if not self.config.regenerate_forest_on_reset:
-            raise ValueError("set_obstacle_fraction needs regenerate_forest_on_reset=True (forests are "
+        if not self.config.task.regenerate_forest_on_reset:
+            raise ValueError("set_obstacle_fraction needs task.regenerate_forest_on_reset=True (forests are "
                              "otherwise drawn once, at seeding)")
         if isinstance(fraction, bool) or not (isinstance(fraction, (int, float)) and 0.0 <= fraction <= 1.0):
             raise ValueError(f"obstacle fraction must be a number in [0, 1], got {fraction!r}")
         self.forest_config = dataclasses.replace(self.forest_config, obstacle_fraction=float(fraction))
+
+    def set_goal_radius(self, radius: float) -> None:
+        """Draw the goals of the episodes starting from now on at this distance (a goal-distance
+        curriculum: ``task.goal_radius``); episodes already flying keep theirs."""
+        if isinstance(radius, bool) or not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
+            raise ValueError(f"goal radius must be a finite number > 0, got {radius!r}")
+        task = dataclasses.replace(self.config.task, goal_radius=float(radius))
+        self.config = dataclasses.replace(self.config, task=task)
 
     def _require_reset(self) -> None:
         if self._state is None:
@@ -180,7 +177,8 @@ class ForestNavEnv(EnvBase):
         cfg, n = self.config, self.num_envs
         scalar = lambda: Unbounded(shape=(n, 1), dtype=torch.float32, device=self.device)  # noqa: E731
         self.observation_spec = Composite(
-            depth=Bounded(0.0, 1.0, shape=(n, cfg.frame_stack, cfg.height, cfg.width), dtype=torch.float32,
+            depth=Bounded(0.0, 1.0, shape=(n, cfg.camera.frame_stack, cfg.camera.height, cfg.camera.width),
+                          dtype=torch.float32,
                           device=self.device),
             state=Unbounded(shape=(n, 9), dtype=torch.float32, device=self.device),
             reward_terms=Composite({k: scalar() for k in REWARD_TERMS}, shape=(n,), device=self.device),
@@ -207,10 +205,11 @@ class ForestNavEnv(EnvBase):
         self.rng = torch.Generator(device=self.device).manual_seed(seed)
         self.forest_rng = torch.Generator(device="cpu").manual_seed(seed)
         if not self._user_scene:
-            geoms = generate_forest(self.num_envs, self.forest_config, self.forest_rng, device=self.device)
             if self.scene is None:
-                self.scene = Scene.from_geoms(**geoms, device=self.device)
+                self.scene = Scene.forest(self.num_envs, config=self.forest_config, generator=self.forest_rng,
+                                          device=self.device)
             else:
+                geoms = generate_forest(self.num_envs, self.forest_config, self.forest_rng, device=self.device)
                 self.scene.set_geoms(torch.arange(self.num_envs, device=self.device), **geoms)
         if getattr(self, "camera", None) is None:
             self._make_camera()
@@ -218,28 +217,18 @@ class ForestNavEnv(EnvBase):
         self._start_cache = None
 
     def _make_camera(self) -> None:
-        cfg = self.config
-        noise = NoiseConfig(variance=cfg.depth_noise_variance, range_std_ratio=cfg.depth_noise_range_std_ratio,
-                            dropout=cfg.depth_dropout)
-        noisy = noise.variance > 0 or noise.range_std_ratio > 0 or noise.dropout > 0
-        # The env applies the noise itself (see _finish_frame), so the camera renders clean depth;
+        cam = self.config.camera
         # validate=False: the poses come from the dynamics of checked actions (no per-step sync).
-        self.noise = GaussianNoise(noise) if noisy else None
-        self.camera = DepthCamera(self.scene, width=cfg.width, height=cfg.height, hfov_deg=cfg.hfov_deg,
-                                  near=cfg.near, far=cfg.far, noise=None, validate=False, accel=cfg.render_accel)
-        self._half_hfov, self._half_vfov = camera_half_fovs(cfg.width, cfg.height, self.camera.fx, self.camera.fy)
-        self._depth_buf = torch.empty(self.num_envs, cfg.height, cfg.width, device=self.device)
-
-    def _finish_frame(self, depth: torch.Tensor) -> torch.Tensor:
-        """Sensor noise (in metres, clipped to [near, far]; paper §4.1) then normalisation."""
-        if self.noise is not None:
-            self.noise.apply_(depth, self.config.near, self.config.far, self.rng)
-        return normalize_depth(depth, self.config.far)
+        self.camera = DepthCamera(self.scene, cam, validate=False)
+        self._half_hfov, self._half_vfov = camera_half_fovs(cam.width, cam.height, self.camera.fx, self.camera.fy)
+        self._depth_buf = torch.empty(self.num_envs, cam.height, cam.width, device=self.device)
 
     def _render(self, drone: dyn.DroneState) -> torch.Tensor:
-        """Normalised noisy depth ``(N, H, W)`` from the camera at the body origin (SPEC §2)."""
-        quat = dyn.attitude_quat(drone, self.config.camera_tilt)
-        return self._finish_frame(self.camera.render(drone.pos, quat, out=self._depth_buf))
+        """Normalised noisy depth ``(N, H, W)`` from the camera at the body origin (SPEC §2):
+        the camera adds its sensor noise with the env's generator (paper §4.1)."""
+        quat = dyn.attitude_quat(drone, self.config.dynamics.camera_tilt)
+        depth = self.camera.render(drone.pos, quat, generator=self.rng, out=self._depth_buf)
+        return normalize_depth(depth, self.camera.far)
 
     def _start_frames(self, start: dyn.DroneState) -> torch.Tensor:
         """Normalised depth of every env seen from its episode start pose ``start``.
@@ -250,19 +239,20 @@ class ForestNavEnv(EnvBase):
         reset costs only the noise draw instead of a second full render.
         """
         cfg = self.config
-        if cfg.initial_yaw != "zero" or cfg.regenerate_forest_on_reset:
+        if cfg.task.initial_yaw != "zero" or cfg.task.regenerate_forest_on_reset:
             return self._render(start)
         if self._start_cache is None:
-            quat = dyn.attitude_quat(start, cfg.camera_tilt)
-            self._start_cache = self.camera.render(start.pos, quat).clone()
-        return self._finish_frame(self._start_cache.clone())
+            quat = dyn.attitude_quat(start, cfg.dynamics.camera_tilt)
+            self._start_cache = self.camera.render(start.pos, quat).clone()  # clean
+        depth = self.camera.add_noise_(self._start_cache.clone(), self.rng)
+        return normalize_depth(depth, self.camera.far)
 
     # ------------------------------------------------------------------ reset
 
     def _draw_episode_starts(self):
         """Home poses and goals for all N envs (drawn for all, used where reset: fixed shapes keep
         the random stream independent of which envs reset)."""
-        cfg, n, dev = self.config, self.num_envs, self.device
+        cfg, n, dev = self.config.task, self.num_envs, self.device
         k = cfg.goal_candidates
         bearing = torch.rand(n, k, generator=self.rng, device=dev) * (2 * math.pi)
         yaw_draw = (torch.rand(n, generator=self.rng, device=dev) * 2 - 1) * math.pi
@@ -287,6 +277,7 @@ class ForestNavEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n, dev, cfg = self.num_envs, self.device, self.config
+        task, cam = cfg.task, cfg.camera
         full = self._state is None or tensordict is None or "_reset" not in tensordict.keys()
         if full:
             mask = torch.ones(n, dtype=torch.bool, device=dev)
@@ -302,17 +293,17 @@ class ForestNavEnv(EnvBase):
                 mask = mask != 0
             mask = mask.reshape(n).to(dev)
         home, yaw, goal = self._draw_episode_starts()
-        if cfg.regenerate_forest_on_reset:
+        if task.regenerate_forest_on_reset:
             ids = mask.nonzero().squeeze(1)
             if ids.numel():
                 geoms = generate_forest(ids.numel(), self.forest_config, self.forest_rng, device=dev,
                                         home_xy=home[ids, :2], goal_xy=goal[ids, :2])
                 self.scene.set_geoms(ids, **geoms)
-        fresh = dyn.DroneState.at_rest(home, yaw, cfg.latency_steps)
+        fresh = dyn.DroneState.at_rest(home, yaw, cfg.dynamics.latency_steps)
         if full:
             self._state = {"drone": fresh, "goal": goal.clone()}
             s = self._state
-            s["stack"] = torch.zeros(n, cfg.frame_stack, cfg.height, cfg.width, device=dev)
+            s["stack"] = torch.zeros(n, cam.frame_stack, cam.height, cam.width, device=dev)
             for key in ("start_dist", "dist", "path", "max_speed", "ret"):
                 s[key] = torch.zeros(n, device=dev)
             s["steps"] = torch.zeros(n, dtype=torch.int64, device=dev)
@@ -365,9 +356,10 @@ class ForestNavEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         self._require_reset()
         cfg, s = self.config, self._state
+        task, cam, rew, dyc = cfg.task, cfg.camera, cfg.reward, cfg.dynamics
         action = self._check_action(tensordict.get("action").to(self.device, torch.float32))
         prev_pos = s["drone"].pos
-        drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, self._dyn), self._dyn)
+        drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, dyc), dyc)
         s["drone"] = drone
         s["steps"] = s["steps"] + 1
         dist = (s["goal"] - drone.pos).norm(dim=-1)
@@ -375,17 +367,17 @@ class ForestNavEnv(EnvBase):
 
         pos = drone.pos
         clearance = self.scene.clearance(pos)
-        crash = ((clearance < cfg.safety_distance) | (pos[:, 2] < cfg.min_altitude)
-                 | (pos[:, 2] > cfg.max_altitude) | (pos[:, :2].abs() > self._limit_xy).any(-1))
-        success = (dist < cfg.success_radius) & ~crash
-        timeout = (s["steps"] >= cfg.max_steps) & ~success & ~crash
+        crash = ((clearance < task.safety_distance) | (pos[:, 2] < task.min_altitude)
+                 | (pos[:, 2] > task.max_altitude) | (pos[:, :2].abs() > self._limit_xy).any(-1))
+        success = (dist < task.success_radius) & ~crash
+        timeout = (s["steps"] >= task.max_steps) & ~success & ~crash
 
-        cam_quat = dyn.attitude_quat(drone, cfg.camera_tilt)
+        cam_quat = dyn.attitude_quat(drone, dyc.camera_tilt)
         blind = blind_flight(quat_rotate_inverse(cam_quat, drone.vel), self._half_hfov, self._half_vfov,
-                             cfg.blind_speed_threshold)
+                             rew.blind_speed_threshold)
         terms = reward_terms(s["dist"], dist, s["start_dist"], blind, success, crash,
-                             goal_reward=cfg.goal_reward, alpha=cfg.alpha, beta=cfg.beta,
-                             max_steps=cfg.max_steps)
+                             goal_reward=rew.goal_reward, alpha=rew.alpha, beta=rew.beta,
+                             max_steps=task.max_steps)
         reward = sum(terms.values())
         s["dist"] = dist
         s["path"] = s["path"] + (pos - prev_pos).norm(dim=-1)
@@ -393,8 +385,8 @@ class ForestNavEnv(EnvBase):
         s["ret"] = s["ret"] + reward
 
         self._clock += 1
-        new_frame = self._clock % cfg.depth_period == 0
-        if new_frame or cfg.stack_every_step:
+        new_frame = self._clock % cam.depth_period == 0
+        if new_frame or cam.stack_every_step:
             frame = self._render(drone)[:, None] if new_frame else s["stack"][:, -1:]
             s["stack"] = torch.cat([s["stack"][:, 1:], frame], dim=1)
 
@@ -423,7 +415,7 @@ class ForestNavEnv(EnvBase):
     def _episode_stats(self, success, crash, timeout) -> TensorDict:
         s = self._state
         steps = s["steps"].to(torch.float32)
-        flight_time = steps * self.config.dt
+        flight_time = steps * self.config.dynamics.dt
         stats = {
             "success": success.float(), "crash": crash.float(), "timeout": timeout.float(),
             "start_goal_distance": s["start_dist"][:, None], "path_length": s["path"][:, None],

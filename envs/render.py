@@ -28,20 +28,43 @@ a short per-env list. Meshes and height fields are world-frame triangles in a gr
 from __future__ import annotations
 
 import contextlib
+import os
 
 import torch
 import warp as wp
 
-# MuJoCo mjtGeom codes (mujoco.mjtGeom); padding slots carry geometry.GEOM_NONE (-1), which
-# every kernel skips because it is below GEOM_PLANE / outside [GEOM_SPHERE, GEOM_BOX].
-GEOM_PLANE = 0
-GEOM_HFIELD = 1
-GEOM_SPHERE = 2
-GEOM_CAPSULE = 3
-GEOM_ELLIPSOID = 4
-GEOM_CYLINDER = 5
-GEOM_BOX = 6
-GEOM_MESH = 7
+from .geometry import GeomType
+
+
+
+def _init_warp_quietly() -> None:
+    """``wp.init()`` with no banner, module-load lines or the native library's "no CUDA driver"
+    warning on a CPU machine (printed by C code, hence the file-descriptor redirect)."""
+    wp.config.log_level = wp.LOG_ERROR
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+if not os.environ.get("SACFAE_VERBOSE"):  # quiet unless asked (the command lines' --verbose)
+    _init_warp_quietly()
+
+# Geom codes as plain ints for the kernels (Warp folds them into the code); their owner is
+# geometry.GeomType. Padding slots carry GEOM_NONE (-1), which every kernel skips because it is
+# below GEOM_PLANE / outside [GEOM_SPHERE, GEOM_BOX].
+GEOM_PLANE = int(GeomType.PLANE)
+GEOM_HFIELD = int(GeomType.HFIELD)
+GEOM_SPHERE = int(GeomType.SPHERE)
+GEOM_CAPSULE = int(GeomType.CAPSULE)
+GEOM_ELLIPSOID = int(GeomType.ELLIPSOID)
+GEOM_CYLINDER = int(GeomType.CYLINDER)
+GEOM_BOX = int(GeomType.BOX)
+GEOM_MESH = int(GeomType.MESH)
 
 # Rays whose quadratic discriminant or direction component is below this miss (MuJoCo: mjMINVAL).
 _MINVAL = wp.constant(1.0e-12)

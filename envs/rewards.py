@@ -13,17 +13,42 @@ Terms returned by :func:`reward_terms` (their sum is the reward)::
     goal      +R_b on the success step
     crash     -R_b on the crash step
 
-Every parameter is passed explicitly; the defaults (R_b = 20, alpha = 0.1, beta = 0.5,
-t_max = 400, speed threshold 0.3 m/s) live in :class:`sacfae.envs.NavConfig`.
+Every parameter is passed explicitly; their defaults (R_b = 20, alpha = 0.1, beta = 0.5, speed
+threshold 0.3 m/s) are the fields of :class:`RewardConfig` (``NavConfig.reward``; t_max is
+``NavConfig.task.max_steps``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 
 REWARD_TERMS = ("progress", "time", "blind", "goal", "crash")
+"""The names of the reward terms, in this order everywhere (env outputs, logs)."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of paper eq. (1)-(3) (the ``reward`` section of ``NavConfig``)."""
+
+    goal_reward: float = 20.0
+    """R_b: +R_b on success, -R_b on crash, and the scale of the shaping terms."""
+    alpha: float = 0.1
+    """Time-penalty weight: -R_b·alpha/t_max per step."""
+    beta: float = 0.5
+    """Blind-flight weight: -R_b·beta/t_max per blind step."""
+    blind_speed_threshold: float = 0.3
+    """M_t counts only above this speed (m/s) (SPEC §3)."""
+
+    def __post_init__(self):
+        if not (math.isfinite(self.goal_reward) and self.goal_reward > 0):
+            raise ValueError(f"RewardConfig.goal_reward must be a finite number > 0, got {self.goal_reward!r}")
+        for name in ("alpha", "beta", "blind_speed_threshold"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"RewardConfig.{name} must be a finite number >= 0, got {value!r}")
 
 
 def camera_half_fovs(width: int, height: int, fx: float, fy: float) -> tuple[float, float]:

@@ -188,16 +188,18 @@ class Scene:
                    torch.from_numpy(size), torch.from_numpy(rgba), tris, device, bvh_constructor=bvh_constructor)
 
     @classmethod
-    def forest(cls, num_envs: int, density: str = "medium", seed: int = 0, device="cpu", config=None,
-               home_xy=None, goal_xy=None, *, bvh_constructor: str | None = None) -> Scene:
-        """Seeded forests from ``envs/forest.py`` (SPEC §4); ``config`` (a ForestConfig) overrides
-        ``density``. Drawn with a CPU generator, so the same seed gives the same forest on every
-        device."""
-        from .forest import ForestConfig, generate_forest
+    def forest(cls, num_envs: int, density: str | float = "medium", seed: int = 0, device="cpu", config=None,
+               home_xy=None, goal_xy=None, *, generator: torch.Generator | None = None,
+               bvh_constructor: str | None = None) -> Scene:
+        """Seeded forests from ``envs/forest.py`` (SPEC §4): ``config`` (a ForestConfig; default one
+        of ``density``), drawn from ``generator`` (default a CPU generator seeded with ``seed``), so
+        the same seed gives the same forest on every device. The env builds its scene this way."""
+        from .forest import generate_forest
+        from .forest_config import ForestConfig
 
         if config is None:
             config = ForestConfig(density=density)  # validates the name or number
-        gen = torch.Generator(device="cpu").manual_seed(int(seed))
+        gen = torch.Generator(device="cpu").manual_seed(int(seed)) if generator is None else generator
         g = generate_forest(num_envs, config, gen, device=device, home_xy=home_xy, goal_xy=goal_xy)
         return cls(g["geom_type"], g["geom_pos"], g["geom_rot"], g["geom_size"], g["geom_rgba"], None, device,
                    bvh_constructor=bvh_constructor)

@@ -46,8 +46,9 @@ Using these modules in another TorchRL project — the rules, each enforced or t
   it computes ``"latent"`` (with gradient, for Q and the decoder), ``"latent_detached"`` (actor),
   ``("next", "latent")`` from its **target encoder** and ``("next", "latent_detached")`` from the
   online one, then calls SACLoss's ``qvalue_v2_loss``, ``actor_loss`` (on detached latents) and
-  ``alpha_loss``. ``sacfae.loss.TargetUpdater`` soft-updates the target encoder (τ 0.025) and the
-  target Q heads (τ 0.005) every 2 updates; ``make_optimizer`` builds Adam over its groups.
+  ``alpha_loss``; its settings are a ``sacfae.config.LossConfig``. ``sacfae.loss.TargetUpdater``
+  soft-updates the target encoder (τ 0.025 in the paper) and the target Q heads (τ 0.005) every 2
+  updates; ``make_optimizer`` builds Adam over its groups.
 - **Stock SACLoss.** ``SACLoss.forward`` on these heads is safe too: the critic detaches its latent
   whenever its own parameters are SACLoss's frozen copies (the actor loss), so the actor's loss
   never reaches a shared encoder. You must then write ``("next", "latent")`` and
@@ -74,6 +75,7 @@ collector); ``tests/test_modules_foreign.py`` runs it and checks that it learns:
     from torchrl.envs import EnvBase
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+    from sacfae.config import LossConfig
     from sacfae.loss import SACFAELoss, TargetUpdater, make_optimizer, total_loss
     from sacfae.modules import (make_actor, make_critic, make_decoder_module, make_detach_module,
                                 make_encoder_module)
@@ -135,13 +137,15 @@ collector); ``tests/test_modules_foreign.py`` runs it and checks that it learns:
     policy = TensorDictSequential(encoder, make_detach_module("latent", "latent_detached"), actor)
     # The loss sacfae trains with: critic + reconstruction train the encoder, the actor reads a
     # detached latent, a target encoder (soft rate 0.025) and target Q heads (0.005) every 2 updates.
-    loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=actor.spec, depth_key="pixels", alpha_init=0.1)
+    loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=actor.spec, depth_key="pixels",
+                      config=LossConfig(alpha_init=0.1))
     updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=2)
-    optimizer = make_optimizer(loss, lr=1e-3)
+    optimizer = make_optimizer(loss, lr=1e-3, decoder_weight_decay=1e-7)
     replay = ReplayBuffer(storage=LazyTensorStorage(4_000), batch_size=64)
     # What the policy writes besides the action is not a transition: keep it out of the replay.
     intermediate = ["latent", "latent_detached", "loc", "scale", "action_log_prob"]
-    collector = Collector(env, policy, frames_per_batch=40, total_frames=40 * 40)
+    collector = Collector(env, policy, frames_per_batch=40, total_frames=40 * 40,
+                          auto_register_policy_transforms=False)
     encoder.eval()  # act with BatchNorm's running statistics: envs of one batch stay independent
     for i, data in enumerate(collector):
         replay.extend(data.reshape(-1).exclude(*intermediate))

@@ -103,6 +103,7 @@ class ActorNet(nn.Module):
         measurement_dim: int = 128,
         log_std_bounds: Sequence[float] = (-10.0, 2.0),
         state_scale=None,
+        goal_direction: bool = False,
     ):
         super().__init__()
         who = "make_actor"
@@ -117,7 +118,8 @@ class ActorNet(nn.Module):
             )
         self.log_std_min, self.log_std_max = lo, hi
         self.action_dim = int(action_low.shape[-1])
-        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale)
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale,
+                                              goal_direction=goal_direction)
         self.mlp = MLP(
             in_features=latent_dim + measurement_dim,
             out_features=2 * self.action_dim,
@@ -159,6 +161,7 @@ class QNet(nn.Module):
         measurement_dim: int = 128,
         shield_encoder: bool = True,
         state_scale=None,
+        goal_direction: bool = False,
     ):
         super().__init__()
         who = "make_critic"
@@ -170,7 +173,8 @@ class QNet(nn.Module):
             ("depth", depth),
         ):
             _positive_int(name, v, who)
-        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale)
+        self.measurement = MeasurementEncoder(state_dim, measurement_dim, state_scale=state_scale,
+                                              goal_direction=goal_direction)
         self.mlp = MLP(
             in_features=latent_dim + measurement_dim + action_dim,
             out_features=1,
@@ -201,6 +205,7 @@ def make_actor(
     log_std_bounds: Sequence[float] = (-10.0, 2.0),
     action_key="action",
     state_scale=None,
+    goal_direction: bool = False,
 ) -> ProbabilisticActor:
     """SAC actor: reads ``latent_key`` (B, latent_dim) and ``state_key`` (B, state_dim), writes
     "loc", "scale", ``action_key`` (in the spec's bounds) and "action_log_prob".
@@ -213,7 +218,8 @@ def make_actor(
     :class:`~sacfae.modules.MeasurementEncoder`."""
     low, high = action_bounds(action_spec)
     action_spec = Bounded(low, high, shape=low.shape, dtype=low.dtype, device=low.device)
-    net = ActorNet(latent_dim, state_dim, low, high, hidden, depth, measurement_dim, log_std_bounds, state_scale)
+    net = ActorNet(latent_dim, state_dim, low, high, hidden, depth, measurement_dim, log_std_bounds, state_scale,
+                   goal_direction)
     params = TensorDictModule(net, in_keys=[latent_key, state_key], out_keys=["loc", "scale"])
     return ProbabilisticActor(
         params,
@@ -241,11 +247,13 @@ def make_critic(
     out_key="state_action_value",
     shield_encoder: bool = True,
     state_scale=None,
+    goal_direction: bool = False,
 ) -> ValueOperator:
     """ONE Q net as a TensorDictModule (``ValueOperator``) reading ``latent_key``, ``state_key``,
     ``action_key`` and writing ``out_key`` (B, 1). ``SACLoss(num_qvalue_nets=2)`` makes the twin
     heads from copies of its parameters, so this module itself is never trained: get a trained
     head back with ``sacfae.loss.SACFAELoss.trained_critic``. ``shield_encoder``: with frozen Q
     parameters (``SACLoss.actor_loss``) the latent is detached; see the module docstring."""
-    net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim, shield_encoder, state_scale)
+    net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim, shield_encoder, state_scale,
+               goal_direction)
     return ValueOperator(net, in_keys=[latent_key, state_key, action_key], out_keys=[out_key])

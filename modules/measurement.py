@@ -11,6 +11,12 @@ the goal vector is metres up to the goal distance (20), velocities m/s, accelera
 a fixed scale brings every entry to about [-1, 1] (``ForestNavEnv.state_scale`` gives one). It is
 a buffer: saved in the state dict and exported with the network. The paper does not say how
 its measurements were scaled.
+
+``goal_direction=True`` (with ``state_scale``) feeds the goal as its unit direction and its
+scaled distance instead of the scaled vector (``in_dim + 1`` inputs): the value of an action
+depends on the goal's *direction* (progress ≈ velocity · direction), which an MLP reads off a
+unit vector at once but must otherwise learn as a division; near the goal a raw vector shrinks
+to zero and the policy's output with it.
 """
 
 from __future__ import annotations
@@ -31,15 +37,19 @@ class MeasurementEncoder(nn.Module):
     """
 
     def __init__(self, in_dim: int, out_dim: int = 128, hidden_dim: int | None = None,
-                 state_scale=None):
+                 state_scale=None, goal_direction: bool = False):
         super().__init__()
         hidden_dim = out_dim if hidden_dim is None else hidden_dim
         for name, v in (("in_dim", in_dim), ("out_dim", out_dim), ("hidden_dim", hidden_dim)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"MeasurementEncoder: {name} must be a positive int, got {v!r}")
         self.in_dim, self.feature_dim = in_dim, out_dim
+        if goal_direction and (state_scale is None or in_dim < 3):
+            raise ValueError("MeasurementEncoder: goal_direction needs a state_scale and a state that "
+                             "starts with the 3-D goal vector")
+        self.goal_direction = goal_direction
         self.net = nn.Sequential(
-            nn.Linear(in_dim, hidden_dim), nn.SiLU(), nn.Linear(hidden_dim, out_dim), nn.SiLU()
+            nn.Linear(in_dim + int(goal_direction), hidden_dim), nn.SiLU(), nn.Linear(hidden_dim, out_dim), nn.SiLU()
         )
         if state_scale is None:
             self.state_scale = None
@@ -57,4 +67,8 @@ class MeasurementEncoder(nn.Module):
             )
         if self.state_scale is not None:
             state = state * self.state_scale
+        if self.goal_direction:
+            goal = state[..., :3]
+            dist = torch.linalg.vector_norm(goal, dim=-1, keepdim=True)
+            state = torch.cat([goal / dist.clamp_min(1e-6), dist, state[..., 3:]], dim=-1)
         return self.net(state)

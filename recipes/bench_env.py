@@ -35,7 +35,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--warmup", type=int, default=4)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--accel", nargs="+", default=["bins"], choices=ACCELS,
-                   help="depth camera acceleration(s) to time, side by side (NavConfig.render_accel)")
+                   help="depth camera acceleration(s) to time, side by side (NavConfig.camera.accel)")
     p.add_argument("--no-validate", action="store_true",
                    help="validate_actions=False (no per-step host sync for the action check)")
     return p.parse_args(argv)
@@ -47,8 +47,11 @@ def sync(device: torch.device) -> None:
 
 
 def bench_one(n: int, args, accel: str = "bins", style: str = "wild") -> dict:
-    env = ForestNavEnv(num_envs=n, density=args.density, device=args.device, seed=0,
-                       validate_actions=not args.no_validate, render_accel=accel, forest={"style": style})
+    try:
+        density = float(args.density)
+    except ValueError:
+        density = args.density
+    env = ForestNavEnv(n, device=args.device, seed=0, validate_actions=not args.no_validate, camera={"accel": accel}, forest={"style": style, "density": density})
     dev = env.device
     gen = torch.Generator(device=dev).manual_seed(0)
     td = env.reset()
@@ -74,7 +77,7 @@ def bench_one(n: int, args, accel: str = "bins", style: str = "wild") -> dict:
         resets.append(float(reset_steps) / args.steps)
     render_times = []
     pos, quat = env.drone.pos.contiguous(), env.camera_quat.contiguous()
-    buf = torch.empty(n, env.config.height, env.config.width, device=dev)
+    buf = torch.empty(n, env.config.camera.height, env.config.camera.width, device=dev)
     env.camera.render(pos, quat, out=buf)
     for _ in range(args.repeats):
         sync(dev)

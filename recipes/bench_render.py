@@ -38,7 +38,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.forest import ForestConfig
 from sacfae.envs.geometry import quat_to_matrix
 from sacfae.envs.render import GEOM_PLANE, camera_ray, pixel_of, ray_geom, thread_tile
@@ -226,9 +226,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         for n in env_counts:
             scene = Scene.forest(n, seed=0, device=device, config=config, bvh_constructor=args.bvh_constructor)
             half = config.half_extent
-            cams = {m: DepthCamera(scene, width=args.width, height=args.height, validate=False, accel=m[5:])
+            cams = {m: DepthCamera(scene, CameraConfig(width=args.width, height=args.height, accel=m[5:]), validate=False)
                     for m in ("warp-bins", "warp-bvh") if m in methods}
-            cam = next(iter(cams.values()), None) or DepthCamera(scene, width=args.width, height=args.height)
+            cam = next(iter(cams.values()), None) or DepthCamera(scene, CameraConfig(width=args.width, height=args.height))
             pos, quat = camera_poses(scene, half)
             out = torch.empty(n, args.height, args.width, device=device)
             wpos, wquat, wout = wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4), wp.from_torch(out)

@@ -31,8 +31,8 @@ import torch  # noqa: E402
 from tensordict import TensorDict
 
 from sacfae.config import ENCODERS, make_config
-from sacfae.factories import (EnvSpecs, make_agent, make_loss, make_optimizer, make_replay,
-                              make_target_updater)
+from sacfae.builders import (EnvSpecs, build_agent, build_loss, build_optimizer, build_replay,
+                             build_target_updater)
 from sacfae.trainer import make_update_step
 
 # Cheapest to set up first: a time limit that cuts the run short still reports the main ones.
@@ -66,10 +66,10 @@ def bench(variant: str, encoder: str, device: torch.device, batch_size: int, rep
                                 "train.cudagraphs": cudagraphs})
     specs = EnvSpecs((4, 120, 160), 9, (-1.0,) * 4, (1.0,) * 4)
     torch.manual_seed(0)
-    loss = make_loss(cfg, make_agent(cfg, specs, device))
-    updater = make_target_updater(cfg, loss)
-    optimizer = make_optimizer(cfg, loss)
-    replay = make_replay(cfg, device)
+    loss = build_loss(cfg, build_agent(cfg, specs, device))
+    updater = build_target_updater(cfg, loss)
+    optimizer = build_optimizer(cfg, loss)
+    replay = build_replay(cfg, device)
     for _ in range(4):
         replay.extend(fake_transitions(cfg.replay.capacity // 4, specs, device))
     step = make_update_step(loss, optimizer, compile=mode.startswith("compile"),

@@ -1,15 +1,15 @@
 """Evaluate a checkpoint or a non-learned controller on the paper's three scenes (Table 2).
 
-    python recipes/evaluate.py --policy goal --episodes 50 --output eval_goal
-    python recipes/evaluate.py --checkpoint runs/sac_fae/checkpoint --device cuda --videos 3
+    python recipes/evaluate.py --policy goal --episodes 50 --output runs/eval_goal
+    python recipes/evaluate.py --checkpoint runs/<run> --device cuda --videos 3
 
-All options: ``python recipes/evaluate.py --help`` (the same as ``sacfae-evaluate``); the logic
-lives in :mod:`sacfae.evaluation` and :mod:`sacfae.evaluation_cli`.
+All options: ``python recipes/evaluate.py --help`` (the same command as ``sacfae-evaluate``); the
+loop is :mod:`sacfae.evaluation`, the files :mod:`sacfae.report`, the flags :mod:`sacfae.cli`.
 """
 
 import sys
 
-from sacfae.evaluation import main
+from sacfae.cli import evaluate_main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(evaluate_main())

@@ -1,19 +1,22 @@
 """Export the deployable policy (encoder + actor mean action) and time it on one CPU core.
 
-    python recipes/export_policy.py --out runs/export            # FAE, fresh weights
-    python recipes/export_policy.py --encoder rae --formats onnx
+    python recipes/export_policy.py --checkpoint runs/<run> --output runs/<run>_export   # a trained policy
+    python recipes/export_policy.py --output runs/export            # FAE, fresh weights (latency only)
+    python recipes/export_policy.py --encoder rae --formats torchscript
 
-Builds the encoder and actor from shapes (the weights do not change the latency; for a trained
-policy, rebuild the modules from a checkpoint and call ``sacfae.modules.export.export_policy``),
-writes ``policy.onnx`` / ``policy.pt``, checks that each export reproduces the eager
-deterministic action (max abs error <= 1e-5), and reports the latency of one action (batch 1)
-with ``torch.set_num_threads(1)`` / onnxruntime on one thread: the drone's budget is one action
-per control step, 20 Hz (SPEC §2), and the paper's target is above 15 Hz.
+With ``--checkpoint`` the run's kept policy is exported (its image size and networks); without,
+the encoder and actor are built from shapes (the weights do not change the latency). Writes
+``policy.pt`` (TorchScript) and, when the ``export`` extra is installed (``pip install -e
+".[export]"``), ``policy.onnx``; checks that each export reproduces the eager deterministic action
+(max abs error <= 1e-5), and reports the latency of one action (batch 1) with
+``torch.set_num_threads(1)`` / onnxruntime on one thread: the drone's budget is one action per
+control step, 20 Hz (SPEC §2), and the paper's target is above 15 Hz.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import warnings
 from pathlib import Path
 
@@ -34,23 +37,42 @@ from sacfae.modules.export import (
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
 
 
-def parse_args() -> argparse.Namespace:
+HAVE_ONNX = all(importlib.util.find_spec(m) is not None for m in ("onnx", "onnxruntime"))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--encoder", default="fae", choices=ENCODERS)
+    p.add_argument("--checkpoint", type=Path, default=None, help="a run folder or checkpoint file to export")
+    p.add_argument("--encoder", default="fae", choices=ENCODERS, help="without --checkpoint: the encoder to build")
     p.add_argument("--variant", default=None, help="FAE variant: paper (default) or release")
-    p.add_argument("--out", type=Path, default=Path("runs/export"))
-    p.add_argument("--formats", nargs="+", default=list(EXPORT_FORMATS), choices=EXPORT_FORMATS)
+    p.add_argument("--output", type=Path, default=Path("runs/export"), help="folder for policy.pt / policy.onnx")
+    p.add_argument("--formats", nargs="+", default=None, choices=EXPORT_FORMATS,
+                   help="default: torchscript, and onnx when the export extra is installed")
     p.add_argument("--in-shape", type=int, nargs=3, default=[4, 120, 160], metavar=("C", "H", "W"))
     p.add_argument("--state-dim", type=int, default=9)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--repeats", type=int, default=200)
-    return p.parse_args()
+    args = p.parse_args(argv)
+    if args.formats is None:
+        args.formats = ["torchscript"] + (["onnx"] if HAVE_ONNX else [])
+    elif "onnx" in args.formats and not HAVE_ONNX:
+        p.error('--formats onnx needs the export extra: pip install -e ".[export]"')
+    if args.checkpoint is not None and not args.checkpoint.exists():
+        p.error(f"--checkpoint {args.checkpoint}: no such run folder or file")
+    if args.output.exists() and not args.output.is_dir():
+        p.error(f"--output {args.output} is a file; give a folder")
+    return args
 
 
-def main() -> None:
-    args = parse_args()
-    torch.set_num_threads(1)  # one core, as on the drone's companion computer
-    torch.manual_seed(0)
+def _modules(args):
+    """(encoder, actor, in_shape, state_dim, name): from the checkpoint, or built from shapes."""
+    if args.checkpoint is not None:
+        from sacfae.checkpoint import load_policy
+
+        policy = load_policy(args.checkpoint)
+        encoder, _, actor = policy.policy  # encoder -> detach -> actor
+        specs_shape = tuple(encoder.module.net.in_shape)
+        return encoder.eval(), actor, specs_shape, actor.module[0].module.measurement.in_dim, str(args.checkpoint)
     in_shape = tuple(args.in_shape)
     kw = {"variant": args.variant} if args.variant else {}
     encoder = make_encoder_module(args.encoder, in_shape, **kw)
@@ -60,7 +82,15 @@ def main() -> None:
     actor = make_actor(encoder.module.net.feature_dim, args.state_dim, spec)
     with torch.no_grad():  # give BatchNorm non-trivial running statistics
         encoder(TensorDict({"depth": torch.rand(16, *in_shape)}, [16]))
-    encoder.eval()
+    return encoder.eval(), actor, in_shape, args.state_dim, f"{args.encoder} encoder (fresh weights)"
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    torch.set_num_threads(1)  # one core, as on the drone's companion computer
+    torch.manual_seed(0)
+    encoder, actor, in_shape, state_dim, name = _modules(args)
+    args.state_dim = state_dim
 
     depth, state = torch.rand(8, *in_shape), torch.randn(8, args.state_dim)
     td = TensorDict({"depth": depth, "state": state}, [8])
@@ -75,7 +105,7 @@ def main() -> None:
     for fmt in args.formats:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the tracing exporters announce their deprecation
-            path = export_policy(encoder, actor, args.out / f"policy{SUFFIX[fmt]}", fmt)
+            path = export_policy(encoder, actor, args.output / f"policy{SUFFIX[fmt]}", fmt)
             policy = load_exported(path, threads=1)
         err = (policy(depth, state) - eager_action).abs().max().item()
         status = "ok" if err <= 1e-5 else "MISMATCH"
@@ -84,7 +114,7 @@ def main() -> None:
             raise SystemExit(f"exported {fmt} policy differs from the eager one by {err:.2e}")
         results[fmt] = measure_latency(policy, one, args.warmup, args.repeats)
 
-    print(f"\n{args.encoder} encoder + actor, input {in_shape}, batch 1, 1 CPU thread, "
+    print(f"\n{name} + actor, input {in_shape}, batch 1, 1 CPU thread, "
           f"median of {args.repeats} after {args.warmup} warm-up")
     print(f"{'runtime':<14}{'median ms':>11}{'p90 ms':>9}{'actions/s':>11}")
     for name, r in results.items():

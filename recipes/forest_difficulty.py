@@ -33,13 +33,13 @@ import torch  # noqa: E402
 
 from sacfae.envs.difficulty import blocked_share  # noqa: E402
 from sacfae.envs.forest import FOREST_STYLES, PAPER_DENSITIES, ForestConfig, style_densities  # noqa: E402
-from sacfae.evaluation import env_policy, evaluate  # noqa: E402
-from sacfae.policies import GoalSeekingPolicy  # noqa: E402
+from sacfae.evaluation import evaluate  # noqa: E402
+from sacfae.policies import GoalSeekingPolicy, PolicyFactory  # noqa: E402
 
 DEFAULT_DENSITIES = (0.01, 0.02, 0.04, 0.06, 0.09, 0.12, 0.15, 0.2, 0.25)
 COLUMNS = ("style", "density_per_m2", "preset", "episodes", "blind_sr", "blind_sr_low", "blind_sr_high",
            "blind_cr", "blocked_share", "clear_paths", "forests")
-TINY_CAMERA = {"width": 8, "height": 6, "depth_noise_variance": 0.0}
+TINY_CAMERA = {"camera.width": 8, "camera.height": 6, "camera.noise.variance": 0.0}
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -73,8 +73,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def measure(style: str, density: float, preset: str, args) -> dict:
-    result = evaluate(env_policy(lambda env: GoalSeekingPolicy.from_env(env)), scenes=["medium"],
-                      episodes=args.episodes, seed=args.seed, env_config={**TINY_CAMERA, "forest": {"style": style}},
+    result = evaluate(PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env), scenes=["medium"],
+                      episodes=args.episodes, seed=args.seed, env_overrides={**TINY_CAMERA, "forest.style": style},
                       record_forests=0, progress=False, densities={"medium": density})
     m = result.metrics["medium"]
     share = blocked_share(ForestConfig(density=density, style=style), forests=args.forests, seed=args.seed)

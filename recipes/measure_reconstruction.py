@@ -25,7 +25,7 @@ import time
 
 import torch
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.modules import make_decoder, make_encoder
 
 MODELS = {"fae": ("fae", {}), "fae-release": ("fae", {"variant": "release"}), "rae": ("rae", {})}
@@ -53,7 +53,7 @@ def parse_args() -> argparse.Namespace:
 def render_stacks(count: int, num_envs: int, density: str, seed: int, far: float, device):
     """``count`` depth stacks (count, 4, H, W) in [0, 1] from ``num_envs`` forests of ``seed``."""
     scene = Scene.forest(num_envs, density, seed, device=device)
-    camera = DepthCamera(scene, far=far)
+    camera = DepthCamera(scene, CameraConfig(far=far))
     gen = torch.Generator(device="cpu").manual_seed(seed)
     rounds = math.ceil(count / num_envs)
     stacks = []

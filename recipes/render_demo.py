@@ -26,21 +26,18 @@ import matplotlib
 
 matplotlib.use("Agg")  # file output only; never needs a display
 import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib import patches  # noqa: E402
 
 from sacfae.envs.camera import DepthCamera  # noqa: E402
 from sacfae.envs.forest import DENSITY_NAMES, FOREST_STYLES, ForestConfig, forest_obstacle_count  # noqa: E402
-from sacfae.envs.geometry import GEOM_NONE, yaw_quat  # noqa: E402
+from sacfae.envs.footprint import footprints  # noqa: E402
+from sacfae.envs.geometry import GEOM_NONE, GeomType, yaw_quat  # noqa: E402
 from sacfae.envs.nav_config import NavConfig  # noqa: E402
 from sacfae.envs.scene import Scene  # noqa: E402
+from sacfae.plotting import DEPTH_LABEL, show_depth  # noqa: E402
 
-_T = mujoco.mjtGeom
-PLANE, SPHERE, CAPSULE, ELLIPSOID, CYLINDER, BOX = (
-    int(_T.mjGEOM_PLANE), int(_T.mjGEOM_SPHERE), int(_T.mjGEOM_CAPSULE), int(_T.mjGEOM_ELLIPSOID),
-    int(_T.mjGEOM_CYLINDER), int(_T.mjGEOM_BOX))
 VIEW_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#e377c2", "#8c564b", "#bcbd22")
 
 
@@ -68,90 +65,24 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-# ---------------------------------------------------------------------- footprints for the map
-
-
-def vertical_extent(code: int, size: np.ndarray, rot: np.ndarray) -> float:
-    """Half height of a geom's axis-aligned bounding box (support function along world z)."""
-    rz = rot[2]  # world z expressed in the geom frame
-    if code == SPHERE:
-        return float(size[0])
-    if code == ELLIPSOID:
-        return float(np.linalg.norm(rz * size))
-    if code == BOX:
-        return float(np.abs(rz) @ size)
-    if code == CAPSULE:
-        return float(abs(rz[2]) * size[1] + size[0])
-    if code == CYLINDER:
-        return float(abs(rz[2]) * size[1] + size[0] * math.sqrt(max(0.0, 1.0 - rz[2] ** 2)))
-    raise ValueError(f"no footprint for geom type {code}")
-
-
-def _turn(o, a, b) -> float:
-    """z of (a - o) x (b - o): > 0 for a counter-clockwise turn."""
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (Andrew's monotone chain) of 2-D points, counter-clockwise."""
-    pts = sorted(map(tuple, np.round(points, 9)))
-
-    def half(seq):
-        out = []
-        for p in seq:
-            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
-                out.pop()
-            out.append(p)
-        return out[:-1]
-
-    return np.array(half(pts) + half(pts[::-1]))
-
-
-def footprint_patch(code: int, pos: np.ndarray, size: np.ndarray, rot: np.ndarray, **style) -> patches.Patch:
-    """The exact shadow of a geom on the ground plane (vertical projection) as a matplotlib patch."""
-    xy = pos[:2]
-    if code == SPHERE:
-        return patches.Circle(xy, size[0], **style)
-    if code == ELLIPSOID:
-        # Shadow of {R diag(s) u : |u| <= 1} is the ellipse with shape matrix (R S^2 R^T)[:2, :2].
-        shape = (rot * size**2) @ rot.T
-        evals, evecs = np.linalg.eigh(shape[:2, :2])
-        angle = math.degrees(math.atan2(evecs[1, 1], evecs[0, 1]))
-        semi = np.sqrt(np.maximum(evals, 0.0))
-        return patches.Ellipse(xy, 2 * semi[1], 2 * semi[0], angle=angle, **style)
-    if code == BOX:
-        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * size
-        return patches.Polygon(_hull((corners @ rot.T)[:, :2] + xy), closed=True, **style)
-    if code in (CAPSULE, CYLINDER):
-        axis = rot[:, 2] * size[1]
-        ends = np.stack([pos - axis, pos + axis])[:, :2]
-        theta = np.linspace(0.0, 2 * math.pi, 48, endpoint=False)
-        circle = size[0] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
-        if code == CYLINDER and abs(rot[2, 2]) > 1 - 1e-6:
-            return patches.Circle(xy, size[0], **style)
-        # Capsule: projected segment + disc (exact). Tilted cylinder: the same hull is a tight bound.
-        return patches.Polygon(_hull(np.concatenate([ends[0] + circle, ends[1] + circle])), closed=True, **style)
-    raise ValueError(f"no footprint for geom type {code}")
-
-
 def draw_map(ax, scene: Scene, config: ForestConfig, nav: NavConfig, home: np.ndarray, goal: np.ndarray,
              yaws: list[float], camera: DepthCamera) -> None:
     """Top-down map of env 0: footprints (canopies above the flight ceiling shaded), task geometry, FOVs."""
-    types = scene.geom_type[0].cpu().numpy()
-    pos, rot = scene.geom_pos[0].cpu().numpy(), scene.geom_rot[0].cpu().numpy()
-    size, rgba = scene.geom_size[0].cpu().numpy(), scene.geom_rgba[0].cpu().numpy()
-    for g in np.flatnonzero((types != GEOM_NONE) & (types != PLANE)):
-        bottom = pos[g, 2] - vertical_extent(types[g], size[g], rot[g])
-        if bottom > nav.max_altitude:  # canopy: seen by the camera, never hit in the flight volume
+    forest = {k: getattr(scene, k)[0].cpu().numpy() for k in ("geom_type", "geom_pos", "geom_rot", "geom_size")}
+    types, rgba = forest["geom_type"], scene.geom_rgba[0].cpu().numpy()
+    drawn = np.flatnonzero((types != GEOM_NONE) & (types != GeomType.PLANE))  # footprints() keeps this order
+    task = nav.task
+    for g, (poly, bottom, _) in zip(drawn, footprints(forest)):
+        if bottom > task.max_altitude:  # canopy: seen by the camera, never hit in the flight volume
             style = dict(facecolor=(*rgba[g, :3], 0.18), edgecolor=(*rgba[g, :3], 0.5), lw=0.5, zorder=1)
         else:
             style = dict(facecolor=rgba[g, :3], edgecolor="black", lw=0.4, zorder=3)
-        ax.add_patch(footprint_patch(int(types[g]), pos[g], size[g], rot[g], **style))
+        ax.add_patch(patches.Polygon(poly, closed=True, **style))
 
     h = config.half_extent
     ax.add_patch(patches.Rectangle((-h, -h), 2 * h, 2 * h, fill=False, ec="0.3", lw=1.0, ls="-", zorder=2))
-    ax.add_patch(patches.Circle(home, nav.goal_radius, fill=False, ec="0.25", lw=1.0, ls="--", zorder=2,
-                                label=f"goal circle (r = {nav.goal_radius:g} m)"))
+    ax.add_patch(patches.Circle(home, task.goal_radius, fill=False, ec="0.25", lw=1.0, ls="--", zorder=2,
+                                label=f"goal circle (r = {task.goal_radius:g} m)"))
     for centre in (home, goal):
         ax.add_patch(patches.Circle(centre, config.keep_out_radius, fill=False, ec="0.25", lw=0.8, ls=":",
                                     zorder=2))
@@ -167,7 +98,7 @@ def draw_map(ax, scene: Scene, config: ForestConfig, nav: NavConfig, home: np.nd
     ax.plot(*goal, "*", ms=15, mfc="gold", mec="black", zorder=7, label="goal")
     proxies = [patches.Patch(facecolor=(0.4, 0.27, 0.16), edgecolor="black", label="obstacle footprint"),
                patches.Patch(facecolor=(0.2, 0.45, 0.18, 0.18), edgecolor=(0.2, 0.45, 0.18, 0.5),
-                             label=f"canopy (above {nav.max_altitude:g} m ceiling)"),
+                             label=f"canopy (above {task.max_altitude:g} m ceiling)"),
                patches.Patch(fill=False, edgecolor="0.25", ls=":",
                              label=f"keep-out (r = {config.keep_out_radius:g} m)"),
                patches.Patch(facecolor=(0.5, 0.5, 0.5, 0.1), edgecolor="0.3", label=f"camera FOV to {camera.far:g} m")]
@@ -194,15 +125,14 @@ def main(argv=None) -> dict[str, Path]:
     # Goal bearing from the seed (the forest uses its own generator inside Scene.forest).
     bearing = float(torch.rand(1, generator=torch.Generator().manual_seed(args.seed)) * 2 * math.pi)
     home = np.zeros(2)
-    goal = home + nav.goal_radius * np.array([math.cos(bearing), math.sin(bearing)])
+    goal = home + nav.task.goal_radius * np.array([math.cos(bearing), math.sin(bearing)])
     scene = Scene.forest(1, seed=args.seed, device=args.device, config=config, home_xy=tuple(home),
                          goal_xy=tuple(goal))
-    camera = DepthCamera(scene, width=nav.width, height=nav.height, hfov_deg=nav.hfov_deg,
-                         near=nav.near, far=nav.far)
+    camera = DepthCamera(scene, nav.camera)
 
     yaws = [bearing + 2 * math.pi * k / args.num_views for k in range(args.num_views)]
     yaws = [math.atan2(math.sin(y), math.cos(y)) for y in yaws]
-    cam_pos = torch.tensor([[*home, nav.altitude]], dtype=torch.float32, device=scene.device)
+    cam_pos = torch.tensor([[*home, nav.task.altitude]], dtype=torch.float32, device=scene.device)
     depths = [camera.render(cam_pos, yaw_quat(torch.tensor([yaw], device=scene.device)))[0].cpu().numpy()
               for yaw in yaws]
 
@@ -214,24 +144,24 @@ def main(argv=None) -> dict[str, Path]:
     image_axes = []
     for k, (yaw, depth) in enumerate(zip(yaws, depths)):
         ax = fig.add_subplot(grid[k // cols, 1 + k % cols])
-        im = ax.imshow(depth, cmap="turbo_r", vmin=nav.near, vmax=nav.far, interpolation="nearest")
+        im = show_depth(ax, depth, camera.near, camera.far, colorbar=False)
         label = " (toward goal)" if k == 0 else ""
         ax.set_title(f"view {k}: heading {math.degrees(yaw):.0f}°{label}\n"
-                     f"min {depth.min():.2f} m, {100 * np.mean(depth >= nav.far):.0f}% at far",
+                     f"min {depth.min():.2f} m, {100 * np.mean(depth >= camera.far):.0f}% at far",
                      fontsize=9, color=VIEW_COLOURS[k])
-        ax.set_xticks([0, nav.width // 2, nav.width - 1])
-        ax.set_yticks([0, nav.height // 2, nav.height - 1])
+        ax.set_xticks([0, camera.width // 2, camera.width - 1])
+        ax.set_yticks([0, camera.height // 2, camera.height - 1])
         ax.tick_params(labelsize=7)
         for spine in ax.spines.values():
             spine.set_edgecolor(VIEW_COLOURS[k])
             spine.set_linewidth(2.0)
         image_axes.append(ax)
     bar = fig.colorbar(im, ax=image_axes, shrink=0.9, pad=0.02)
-    bar.set_label("z-depth (m)")
+    bar.set_label(DEPTH_LABEL)
     density = config.density_per_m2
     fig.suptitle(f"Forest '{args.density}', {args.style} style ({density:g} obstacles/m², {forest_obstacle_count(config)} obstacles "
                  f"in {2 * config.half_extent:g} m × {2 * config.half_extent:g} m), seed {args.seed}: depth "
-                 f"{nav.width}×{nav.height}, HFOV {nav.hfov_deg:g}°, altitude {nav.altitude:g} m",
+                 f"{camera.width}×{camera.height}, HFOV {camera.hfov_deg:g}°, altitude {nav.task.altitude:g} m",
                  fontsize=11)
 
     args.output.parent.mkdir(parents=True, exist_ok=True)

@@ -1,27 +1,35 @@
 """sacfae — SAC with a focus autoencoder, trained in a batched forest simulator (TorchRL).
 
-Design (one concern per file)::
+The data path reads one way: scene -> camera -> env (``sacfae.envs``) -> collector -> replay ->
+loss -> trainer -> checkpoint -> evaluation, with the networks in ``sacfae.modules``. One file per
+concern; each imports only what comes before it::
 
-    config.py      one typed, nested dataclass config; presets ``paper`` / ``quick`` / ``smoke``;
-                   unknown keys and bad values rejected with the accepted ones
-    factories.py   build env, encoder, actor, critic, decoder from a config and the env's specs
-    loss.py        SACFAELoss: TorchRL's SACLoss for actor/critic/alpha with the encoder kept
-                   outside it (critic + reconstruction train it, the actor reads a detached
-                   latent), reconstruction loss with SAC-AE's latent L2 and decoder weight decay,
-                   two soft-update rates (encoder 0.025, Q 0.005) every 2 updates
+    config.py      the ONE typed config tree (the env's NavConfig is its ``env`` section),
+                   presets laptop / paper / quick / smoke; one parser for presets, flags, JSON
+    builders.py    env, agent (encoder, decoder, actor, critic), loss, optimizer, replay and the
+                   acting policy from a config and the env's specs
+    collect.py     batched collection from N envs into the replay (Algorithm 1's inner loop)
     replay.py      on-device replay of 25,600 transitions in a memory-conscious layout
-    collect.py     batched collection from N envs into replay, per-episode statistics
-    trainer.py     Algorithm 1: collect, then 200 updates per finished episode; logging,
-                   periodic evaluation, atomic checkpoints and resume
-    checkpoint.py  atomic save / load, ``load_policy(path)``
-    metrics.py     SR, CR, timeout rate, SPL (paper eq. 4), speeds, confidence intervals
+    loss.py        SACFAELoss: TorchRL's SACLoss with the encoder kept outside it (critic and
+                   reconstruction train it, the actor reads a detached latent), two soft-update
+                   rates (encoder 0.025, Q 0.005) every 2 updates; the optimizer
+    run_folder.py  a run folder's rules: never overwritten, locked while written, resume needs a
+                   checkpoint
+    run_log.py     CSV (always) and TensorBoard (optional) logs with namespaced keys, the curve
+    checkpoint.py  atomic save / load, ``load_policy(path)`` -> EvalPolicy
+    trainer.py     the loop: schedule -> collect -> update -> log -> evaluate -> checkpoint
+    train.py       one run, top to bottom, and its closing comparison with the blind controller
+    rollout.py     THE rollout: fly a seeded wave of greedy episodes (evaluation, the trainer's
+                   periodic check, recipes/fly.py)
     policies.py    the policy interface; non-learned controllers (random, goal-seeking)
+    metrics.py     SR, CR, timeout rate, SPL (paper eq. 4), speeds, confidence intervals
+    results.py     plain data of an evaluation (Episode, EvaluationResult)
+    tables.py      Table 2 layout, the paper's numbers beside ours
     evaluation.py  seeded evaluation of any policy over scenes (same episodes for every method)
-    tables.py      Table 2 layout, the paper's Table 2 numbers beside ours
     report.py      evaluation files: per-episode CSV, markdown, JSON, trajectory PNGs, depth GIFs
-    evaluation_cli.py  the ``sacfae-evaluate`` options (``sacfae.evaluation.main``)
-    logging.py     CSV (always) and TensorBoard (optional) loggers with namespaced keys
-    cli.py         ``sacfae-train`` / ``sacfae-evaluate`` console scripts
+    plotting.py    the one picture convention (depth colours in metres, outcome colours)
+    table2.py      the Table 2 reproduction pipeline (stages, resume)
+    cli.py         the command lines ``sacfae-train`` and ``sacfae-evaluate``
 
 Training data flow::
 
@@ -30,4 +38,4 @@ Training data flow::
          +---------------------------- acting policy <-----------------------+
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

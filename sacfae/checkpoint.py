@@ -8,10 +8,11 @@ Layout of a run folder::
     checkpoint.pt      the latest checkpoint (``torch.save`` of plain dicts and tensors)
     best_policy.pt     config, specs and policy of the best greedy evaluation so far
 
-A checkpoint holds ``policy`` (encoder and actor state dicts, all ``load_policy`` needs),
-``loss`` (every network incl. targets, α), ``optimizer``, ``updater_calls``, ``counters``,
-``rng`` (torch generator states) and the trainer's ``extra`` dict. It never holds pickled
-objects (``torch.load(weights_only=True)`` reads it); the replay is not kept (gigabytes).
+A checkpoint holds ``config``, ``specs``, ``policy`` (encoder and actor state dicts, all
+``load_policy`` needs), ``loss`` (every network incl. targets, α), ``optimizer``,
+``updater_calls``, ``counters``, ``best_eval`` and ``rng`` (torch generator states). It never
+holds pickled objects (``torch.load(weights_only=True)`` reads it); the replay is not kept
+(gigabytes).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from .config import ConfigError, config_from_dict
 FORMAT = "sacfae-checkpoint"
 FORMAT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pt"
+BEST_POLICY_NAME = "best_policy.pt"
 
 
 class CheckpointError(RuntimeError):
@@ -91,14 +93,16 @@ def load_checkpoint(path: str | os.PathLike, map_location="cpu") -> dict[str, An
     return payload
 
 
-class ActingPolicy(TensorDictModuleBase):
-    """Encoder + actor for acting: ``td["depth"], td["state"] -> td["action"]``, no gradients,
+class EvalPolicy(TensorDictModuleBase):
+    """A trained policy for flying it: ``td["depth"], td["state"] -> td["action"]``, no gradients,
     networks in ``eval()`` mode, deterministic (tanh of the mean) unless ``deterministic=False``.
-    """
+    (Training acts with ``sacfae.builders.build_policy``; deployment exports
+    ``sacfae.modules.export.DeterministicPolicy``.) ``config`` is the run's config."""
 
-    def __init__(self, policy: TensorDictModuleBase, deterministic: bool = True):
+    def __init__(self, policy: TensorDictModuleBase, config, deterministic: bool = True):
         super().__init__()
         self.policy = policy.eval()
+        self.config = config
         self.deterministic = deterministic
         self.in_keys = ["depth", "state"]
         self.out_keys = ["action"]
@@ -116,10 +120,15 @@ class ActingPolicy(TensorDictModuleBase):
         return self(td).get("action")
 
 
-def load_policy(path: str | os.PathLike, device="cpu", deterministic: bool = True) -> ActingPolicy:
-    """Rebuild the acting policy of a checkpoint (a run folder -> its ``checkpoint.pt``, or a
-    ``.pt`` file such as ``best_policy.pt``) on ``device``."""
-    from .factories import EnvSpecs, make_agent, make_policy
+def load_policy(path: str | os.PathLike, device="cpu", deterministic: bool = True) -> EvalPolicy:
+    """Rebuild the policy of a checkpoint on ``device``: a run folder (its ``best_policy.pt``
+    when the run kept one, else its ``checkpoint.pt``) or a ``.pt`` file. ``policy.config`` is
+    the run's config (its ``env`` section: what the policy was trained to see)."""
+    from .builders import EnvSpecs, build_agent, build_policy
+
+    path = Path(path)
+    if path.is_dir() and (path / BEST_POLICY_NAME).exists():
+        path = path / BEST_POLICY_NAME
 
     payload = load_checkpoint(path, map_location=device)
     try:
@@ -128,11 +137,11 @@ def load_policy(path: str | os.PathLike, device="cpu", deterministic: bool = Tru
         raise CheckpointError(f"{checkpoint_path(path)}: its config is incompatible with this "
                               f"code: {err}") from err
     specs = EnvSpecs.from_dict(payload["specs"])
-    agent = make_agent(cfg, specs, device)
+    agent = build_agent(cfg, specs, device)
     try:
         agent.encoder.load_state_dict(payload["policy"]["encoder"])
         agent.actor.load_state_dict(payload["policy"]["actor"])
     except (RuntimeError, KeyError) as err:
         raise CheckpointError(f"{checkpoint_path(path)}: policy weights do not fit the networks "
                               f"its config describes: {err}") from err
-    return ActingPolicy(make_policy(agent.encoder, agent.actor), deterministic).to(device)
+    return EvalPolicy(build_policy(agent.encoder, agent.actor), cfg, deterministic).to(device)

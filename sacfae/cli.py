@@ -1,65 +1,111 @@
-"""Console scripts: ``sacfae-train`` (the recipe ``recipes/train_sac_fae.py``, same flags) and
-``sacfae-evaluate`` (``sacfae.evaluation``).
+"""The command lines: ``sacfae-train`` (= ``python recipes/train_sac_fae.py``) and
+``sacfae-evaluate`` (= ``python recipes/evaluate.py``).
 
 Training flags map onto :class:`sacfae.config.Config`; ``--set KEY=VALUE`` reaches any other
-field (dotted keys, e.g. ``--set optim.lr=1e-4``). Unknown keys or values are rejected with the
-accepted ones. With no ``--preset`` the ``quick`` preset runs (it finishes in about 10 minutes on
-a 2-core CPU, faster on a GPU) and says so; ``--preset paper`` is the paper's 1200 episodes.
+field (dotted keys, e.g. ``--set optim.lr=1e-4``); evaluation's ``--env KEY=VALUE`` reaches any
+``NavConfig`` field (``--env camera.noise.variance=0``). Both go through the one config parser.
+With no ``--preset`` the ``laptop`` preset runs and says so.
+
+Every mistake is answered in one or two lines naming the value and what is accepted, with exit
+status 2 and nothing written (argparse's convention); a run interrupted by Ctrl-C exits with 130
+after its checkpoint. Warp's and TorchRL's messages are silenced unless ``--verbose``.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.util
 import json
+import logging
+import os
+import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
-from .config import (DENSITIES, ENCODERS, PRESETS, Config, ConfigError, apply_overrides,
-                     load_config, make_config)
+# Before torch loads OpenMP (the imports below load torch): spinning idle OpenMP threads slow CPU
+# updates ~15x on a shared, oversubscribed machine (measured); passive waiting costs nothing when
+# the cores are free.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-DEFAULT_PRESET = "quick"
-RESUME_MAY_CHANGE = ("episodes", "device", "tensorboard", "no_progress")
+from .config import PRESETS, ConfigError, apply_overrides, load_config, make_config  # noqa: E402
+from .modules.factories import ENCODERS  # noqa: E402
 
+__all__ = ["DEFAULT_PRESET", "train_main", "evaluate_main", "parse_train_args", "check_device", "quiet_libraries"]
+
+DEFAULT_PRESET = "laptop"
+EXIT_INTERRUPTED = 130
+METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT"}
+
+
+def quiet_libraries(verbose: bool = False) -> None:
+    """TorchRL's INFO records off, or with ``verbose`` on together with Warp's messages (the
+    envs initialise Warp quietly unless ``SACFAE_VERBOSE`` is set: no banner, no module-load
+    lines, no "no CUDA driver" warning on a CPU machine)."""
+    logging.getLogger("torchrl").setLevel(logging.INFO if verbose else logging.WARNING)
+    if verbose:
+        os.environ["SACFAE_VERBOSE"] = "1"
+        if "warp" in sys.modules:  # initialised already: show what comes from now on
+            warp = sys.modules["warp"]
+            warp.config.log_level = warp.LOG_INFO
+
+
+def check_device(device: str) -> str:
+    """``device`` if this machine can use it (``auto``, ``cpu``, ``cuda``, ``cuda:<i>``), else
+    ``ValueError`` naming what is accepted and what this machine has."""
+    import torch
+
+    kind, _, index = device.partition(":")
+    if device == "auto" or device == "cpu":
+        return device
+    if kind != "cuda" or (index and not index.isdigit()):
+        raise ValueError(f"device {device!r} is not accepted; accepted: auto, cpu, cuda, cuda:<index>")
+    if not torch.cuda.is_available():
+        raise ValueError(f"device {device!r}: this torch build or machine has no CUDA device "
+                         f"(torch {torch.__version__}); use cpu or auto")
+    if index and int(index) >= torch.cuda.device_count():
+        raise ValueError(f"device {device!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    return device
+
+
+def _parse_pairs(items: Sequence[str], flag: str) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{flag} {item!r}: expected KEY=VALUE, e.g. {flag} "
+                              + ("optim.lr=1e-4" if flag == "--set" else "camera.noise.variance=0"))
+        out[key.strip()] = value  # the config parser reads the value by the field's type
+    return out
+
+
+# ---------------------------------------------------------------------------- training
 
 def build_train_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sacfae-train",
                                 description="Train SAC_FAE (paper Algorithm 1) in the forest env.")
     p.add_argument("--preset", choices=tuple(PRESETS), default=None,
-                   help=f"config preset (default: {DEFAULT_PRESET}, which finishes in minutes)")
+                   help=f"config preset (default: {DEFAULT_PRESET}: learns to fly through the medium forest on a CPU)")
     p.add_argument("--encoder", choices=ENCODERS, default=None, help="image encoder")
-    p.add_argument("--density", choices=DENSITIES, default=None, help="forest density")
-    p.add_argument("--device", default=None, help="auto, cpu or cuda[:i]")
+    p.add_argument("--density", default=None, help="forest density: empty, simple, medium, complex or obstacles per m²")
+    p.add_argument("--device", default=None, help="auto, cpu, cuda or cuda:<index>")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--num-envs", type=int, default=None, help="parallel environments")
     p.add_argument("--episodes", type=int, default=None, help="finished episodes to train for")
-    p.add_argument("--output", default=None, help="run folder (default: runs/<name>-<time>)")
+    p.add_argument("--output", default=None, help="run folder (default: runs/<preset>-<encoder>-<density>-s<seed>-<time>)")
     p.add_argument("--resume", nargs="?", const=True, default=None, metavar="DIR",
                    help="continue the run in DIR (or in --output) from its checkpoint")
+    p.add_argument("--restart", action="store_true", help="start the run in --output over, deleting its files")
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true", help="show Warp's and TorchRL's messages")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any other config field, e.g. --set optim.lr=1e-4 (repeatable)")
     return p
 
 
-def _parse_set(items: Sequence[str]) -> dict:
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. optim.lr=1e-4")
-        key, value = item.split("=", 1)
-        try:
-            out[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key.strip()] = value
-    return out
-
-
 def _flag_overrides(args) -> dict:
-    pairs = {"model.encoder": args.encoder, "env.density": args.density, "device": args.device,
-             "seed": args.seed, "env.num_envs": args.num_envs, "train.episodes": args.episodes}
+    pairs = {"model.encoder": args.encoder, "env.forest.density": args.density, "device": args.device,
+             "seed": args.seed, "collect.num_envs": args.num_envs, "train.episodes": args.episodes}
     out = {k: v for k, v in pairs.items() if v is not None}
     if args.tensorboard:
         out["train.tensorboard"] = True
@@ -68,64 +114,238 @@ def _flag_overrides(args) -> dict:
     return out
 
 
-def parse_train_args(argv: Sequence[str] | None = None) -> tuple[Config, Path, bool]:
-    """Flags -> (resolved config, run folder, resume?). Raises ``SystemExit`` on bad input."""
+def parse_train_args(argv: Sequence[str] | None = None):
+    """Flags -> ``(config, folder, resume, restart, verbose)``; bad input exits with status 2."""
     parser = build_train_parser()
     args = parser.parse_args(argv)
+    quiet_libraries(args.verbose)
     try:
         if args.resume is not None:
-            folder = Path(args.output if args.resume is True else args.resume) \
-                if (args.resume is not True or args.output) else None
+            if args.resume is not True and args.output and Path(args.output) != Path(args.resume):
+                parser.error(f"--resume {args.resume} continues that folder; drop --output {args.output} "
+                             "(a resumed run stays in its folder)")
+            folder = Path(args.output if args.resume is True else args.resume) if (
+                args.resume is not True or args.output) else None
             if folder is None:
                 parser.error("--resume needs a folder: --resume DIR or --output DIR --resume")
-            if not (folder / "config.json").exists():
-                parser.error(f"--resume: {folder} has no config.json (not a run folder)")
+            if not (folder / "config.json").is_file():
+                parser.error(f"--resume: {folder} holds no run (no config.json)")
             changed = [name for name in ("preset", "encoder", "density", "seed", "num_envs")
                        if getattr(args, name) is not None] + (["set"] if args.set else [])
             if changed:
-                parser.error(f"--resume keeps the run's config; only --episodes, --device, "
-                             f"--tensorboard, --no-progress may change (got {changed})")
+                parser.error(f"--resume keeps the run's config; only --episodes, --device, --tensorboard, "
+                             f"--no-progress may change (got {', '.join('--' + c.replace('_', '-') for c in changed)})")
             cfg = apply_overrides(load_config(folder / "config.json"), _flag_overrides(args))
-            return cfg, folder, True
-        preset = args.preset
-        if preset is None:
-            preset = DEFAULT_PRESET
-            print(f"sacfae-train: no --preset given, using {preset!r} (a run that finishes in "
-                  f"about 10 minutes on a CPU); use --preset paper for the paper's "
-                  f"{make_config('paper').train.episodes} episodes")
-        cfg = make_config(preset, {**_parse_set(args.set), **_flag_overrides(args)})
-    except ConfigError as err:
+        else:
+            preset = args.preset
+            if preset is None:
+                preset = DEFAULT_PRESET
+                print(f"sacfae-train: no --preset given, using {preset!r} (the paper's algorithm at CPU scale in the "
+                      f"medium forest; see BENCHMARKS.md for its time and results); --preset paper is Table 1 "
+                      f"({make_config('paper').train.episodes} episodes, a GPU job)")
+            cfg = make_config(preset, {**_parse_pairs(args.set, "--set"), **_flag_overrides(args)})
+            folder = Path(args.output) if args.output else (
+                Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.forest.density}-s{cfg.seed}-"
+                               f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
+        check_device(cfg.device)
+    except (ConfigError, ValueError, OSError) as err:
         parser.error(str(err))
-    if args.output:
-        folder = Path(args.output)
-    else:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-        folder = Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.density}-s{cfg.seed}-{stamp}"
-    if (folder / "checkpoint.pt").exists():
-        parser.error(f"{folder} already holds a run; pass --resume to continue it or another "
-                     "--output")
-    return cfg, folder, False
-
-
-def _recipe():
-    path = Path(__file__).resolve().parents[1] / "recipes" / "train_sac_fae.py"
-    if not path.exists():
-        raise FileNotFoundError(f"sacfae-train runs {path}, which this installation lacks; "
-                                "install the project from its source tree (pip install -e .)")
-    spec = importlib.util.spec_from_file_location("sacfae_recipe_train", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return cfg, folder, args.resume is not None, args.restart, args.verbose
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:
-    """``sacfae-train``: exactly ``python recipes/train_sac_fae.py`` with the same flags."""
-    _recipe().main(argv)
-    return 0
+    """``sacfae-train``: parse, lock the run folder, train, print the summary; returns the exit code."""
+    cfg, folder, resume, restart, _ = parse_train_args(argv)
+    from .checkpoint import CheckpointError
+    from .run_folder import RunFolderError, open_run_folder
+    from .train import print_summary, train
+
+    try:
+        run = open_run_folder(folder, resume=resume, restart=restart)
+    except RunFolderError as err:
+        build_train_parser().error(str(err))
+    print(f"training preset={cfg.preset} encoder={cfg.model.encoder} density={cfg.env.forest.density} "
+          f"envs={cfg.collect.num_envs} episodes={cfg.train.episodes} -> {folder}")
+    with run:
+        try:
+            summary = train(cfg, run)
+        except CheckpointError as err:
+            build_train_parser().error(f"--resume: {err}")
+    print_summary(summary)
+    return EXIT_INTERRUPTED if summary["interrupted"] else 0
+
+
+# ---------------------------------------------------------------------------- evaluation
+
+def build_evaluate_parser() -> argparse.ArgumentParser:
+    from .evaluation import DEFAULT_NUM_ENVS
+    from .tables import SCENES
+
+    parser = argparse.ArgumentParser(
+        prog="sacfae-evaluate",
+        description="Fly seeded episodes per scene with a checkpoint or a non-learned controller and write the "
+                    "paper's Table 2 metrics, a per-episode CSV, plots and GIFs.")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help="a run folder (its kept policy) or a checkpoint .pt file")
+    source.add_argument("--policy", choices=sorted(CONTROLLERS), help="a non-learned controller")
+    source.add_argument("--compare", type=Path, nargs="+", metavar="DIR",
+                        help="fly nothing: print the paper's Table 2 with the rows of these earlier evaluation "
+                             "folders (and write comparison.md under --output if given)")
+    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated: simple,medium,complex")
+    parser.add_argument("--episodes", type=int, default=50, help="episodes per scene (paper: 50)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (same seed, same forests)")
+    parser.add_argument("--output", type=Path, default=None,
+                        help="output folder (default: <checkpoint>_eval_seed<S> beside it, or runs/eval_<policy>_seed<S>)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the evaluation files already in --output")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:<index>")
+    parser.add_argument("--num-envs", type=int, default=None,
+                        help=f"parallel envs per wave (default min({DEFAULT_NUM_ENVS}, episodes)); keep it equal "
+                             "across methods")
+    parser.add_argument("--videos", type=int, default=2, help="depth GIFs per scene")
+    parser.add_argument("--plots", type=int, default=6, help="episodes per scene in the trajectory plot")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                        help="NavConfig override (repeatable), e.g. --env camera.noise.variance=0")
+    parser.add_argument("--env-from", type=Path, default=None, metavar="RUN",
+                        help="fly in the env a training run used (its config.json), e.g. a controller beside "
+                             "that run's policy; --checkpoint does this by itself")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch CPU threads (1 is fastest for small batches on a busy machine)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--verbose", action="store_true", help="show Warp's and TorchRL's messages")
+    return parser
+
+
+def _controllers():
+    from .policies import GoalSeekingPolicy, PolicyFactory, RandomPolicy
+
+    return {"goal": PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env),
+            "random": PolicyFactory("Random", lambda env: RandomPolicy(env.action_spec))}
+
+
+CONTROLLERS = ("goal", "random")
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = path.resolve(), folder.resolve()
+    return path == folder or folder in path.parents
+
+
+def _load_checkpoint(path: Path, device):
+    """The acting policy, its table name and the env config it was trained with."""
+    from .checkpoint import CheckpointError, load_policy
+    from .evaluation import EvaluationError
+
+    try:
+        policy = load_policy(path, device=device)
+    except (CheckpointError, ConfigError) as exc:
+        raise EvaluationError(f"cannot evaluate checkpoint {str(path)!r}: {exc}") from exc
+    folder = path.resolve() if path.is_dir() else path.resolve().parent
+    cfg = policy.config
+    method = METHOD_NAMES.get(cfg.model.encoder, f"SAC_{cfg.model.encoder}")
+    return policy, f"{method} [{folder.name}]", cfg.env
 
 
 def evaluate_main(argv: Sequence[str] | None = None) -> int:
-    """``sacfae-evaluate``: see ``sacfae.evaluation``."""
-    from .evaluation import main
+    """``sacfae-evaluate`` / ``python recipes/evaluate.py``; returns 0, exits 2 on bad input."""
+    parser = build_evaluate_parser()
+    args = parser.parse_args(argv)
+    quiet_libraries(args.verbose)
+    if args.compare:
+        return _compare(parser, args.compare, args.output)
+    import torch
 
-    return main(argv)
+    from .envs.config_tree import override
+    from .envs.nav_config import NavConfig
+    from .evaluation import EvaluationError, check_count, check_scenes, evaluate
+    from .report import existing_outputs, write_outputs
+
+    try:
+        scenes = check_scenes(args.scenes)
+        check_count(args.episodes, "--episodes")
+        if args.num_envs is not None:
+            check_count(args.num_envs, "--num-envs")
+        for value, flag in ((args.videos, "--videos"), (args.plots, "--plots")):
+            if value < 0:
+                raise EvaluationError(f"{flag} must be >= 0, got {value}")
+        if args.device == "auto":
+            raise EvaluationError("--device must name a device (cpu, cuda, cuda:<index>): evaluations compare "
+                                  "only on the same device")
+        check_device(args.device)
+        env_overrides = _parse_pairs(args.env, "--env")
+        if args.threads is not None:
+            check_count(args.threads, "--threads")
+        if args.checkpoint is not None:
+            ckpt = args.checkpoint
+            if not ckpt.exists():
+                raise EvaluationError(f"checkpoint {str(ckpt)!r} does not exist; pass a run folder or a .pt file "
+                                      "written by sacfae-train")
+            folder = ckpt if ckpt.is_dir() else ckpt.parent
+            output = args.output or folder.resolve().parent / f"{folder.resolve().name}_eval_seed{args.seed}"
+            if _inside(output, folder):
+                raise EvaluationError(f"--output {str(output)!r} is inside the run folder {str(folder)!r}; "
+                                      "evaluation never writes there, choose another folder")
+        else:
+            output = args.output or Path("runs") / f"eval_{args.policy}_seed{args.seed}"
+        if output.exists() and not output.is_dir():
+            raise EvaluationError(f"--output {output} is a file; give a folder")
+        old = existing_outputs(output)
+        if old and not args.overwrite:
+            raise EvaluationError(f"--output {output} already holds an evaluation ({old[0].name}, ...); choose "
+                                  "another folder or pass --overwrite to replace it")
+        override(NavConfig(), env_overrides)  # validates the keys before anything flies
+        if args.threads is not None:
+            torch.set_num_threads(args.threads)
+        if args.checkpoint is not None:
+            policy, name, env_config = _load_checkpoint(args.checkpoint, args.device)
+        else:
+            policy, name = _controllers()[args.policy], _controllers()[args.policy].name
+            env_config = None
+            if args.env_from is not None:
+                if not (args.env_from / "config.json").is_file():
+                    raise EvaluationError(f"--env-from {args.env_from}: no config.json there (not a run folder)")
+                env_config = load_config(args.env_from / "config.json").env
+        result = evaluate(policy, scenes=scenes, episodes=args.episodes, seed=args.seed, device=args.device,
+                          num_envs=args.num_envs, env_config=env_config, env_overrides=env_overrides,
+                          record_forests=args.plots, record_videos=args.videos, name=name,
+                          progress=not args.no_progress)
+    except (EvaluationError, ConfigError, ValueError) as exc:
+        parser.error(str(exc))
+    from .tables import format_table, format_table2
+
+    written = write_outputs(result, output, videos=args.videos, plots=args.plots, replace=args.overwrite)
+    print(format_table2(result))
+    print(format_table(result, result.policy))
+    print(f"wrote {sum(len(v) for v in written.values())} files under {output}")
+    return 0
+
+
+def _compare(parser, folders: Sequence[Path], output: Path | None) -> int:
+    """Table 2 with the rows of earlier evaluations (same seed and settings make them comparable)."""
+    from .report import read_metrics
+    from .tables import format_table2
+
+    rows, settings = {}, {}
+    for folder in folders:
+        try:
+            name, metrics, config = read_metrics(folder)
+        except (FileNotFoundError, ValueError) as exc:
+            parser.error(str(exc))
+        name = name if name not in rows else f"{name} [{folder.name}]"
+        rows[name] = metrics
+        # What fixes the episode set (module docstring of sacfae.evaluation).
+        settings[name] = {**{k: config.get(k) for k in ("seed", "episodes", "num_envs", "device")},
+                          **(config.get("nav_config") or {})}
+    if output is not None and output.exists() and not output.is_dir():
+        parser.error(f"--output {output} is a file; give a folder")
+    text = format_table2(rows)
+    print(text)
+    keys = sorted({k for v in settings.values() for k in v})
+    differ = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True) for v in settings.values()}) > 1]
+    if differ:
+        detail = "; ".join(f"{k}: " + ", ".join(f"{n}={json.dumps(v.get(k))}" for n, v in settings.items())
+                           for k in differ)
+        print(f"warning: these evaluations flew different episode sets or settings ({detail})", file=sys.stderr)
+    if output is not None:
+        output.mkdir(parents=True, exist_ok=True)
+        (output / "comparison.md").write_text(text)
+    return 0

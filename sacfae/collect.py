@@ -1,5 +1,4 @@
-"""Batched collection from N envs into the replay (Algorithm 1's inner loop), and a small greedy
-evaluation rollout for the trainer's periodic checks.
+"""Batched collection from N envs into the replay (Algorithm 1's inner loop).
 
 A lean loop over ``env.step_and_maybe_reset`` rather than TorchRL's ``Collector``: the policy, the
 env and the replay share one device, each step's transitions go straight into the replay, and a
@@ -29,10 +28,11 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from .envs.navigation import EPISODE_KEYS
+
 STORED_KEYS = ("depth", "state", "action", ("next", "depth"), ("next", "state"),
                ("next", "reward"), ("next", "done"), ("next", "terminated"))
-EPISODE_STATS = ("success", "crash", "timeout", "return", "length", "start_goal_distance",
-                 "path_length", "flight_time", "mean_speed", "max_speed")
+"""What a transition keeps (the policy's latents, loc and scale are recomputed by the loss)."""
 
 
 @dataclass
@@ -49,11 +49,10 @@ class RoundStats:
 
 
 def episode_records(td_next: TensorDictBase, done: torch.Tensor) -> list[dict[str, float]]:
-    """Host-side records of the envs that are ``done`` in a step's ``"next"`` tensordict."""
+    """Host-side records (``EPISODE_KEYS``) of the envs that are ``done`` in a step's ``"next"``."""
     stats = td_next.get("episode")[done.reshape(-1)]
-    keys = [k for k in EPISODE_STATS if k in stats.keys()]
-    table = torch.stack([stats.get(k).reshape(-1).float() for k in keys], -1).cpu().tolist()
-    return [dict(zip(keys, row)) for row in table]
+    table = torch.stack([stats.get(k).reshape(-1).float() for k in EPISODE_KEYS], -1).cpu().tolist()
+    return [dict(zip(EPISODE_KEYS, row)) for row in table]
 
 
 class BatchCollector:
@@ -111,43 +110,3 @@ class BatchCollector:
             self.replay.extend(torch.cat(pending))
         self._td = td
         return stats
-
-
-@torch.no_grad()
-def greedy_rollout(env, policy, episodes: int) -> list[dict[str, float]]:
-    """Fly ``episodes`` episodes with the deterministic (mean) action; returns their records.
-
-    Every env is reset first; envs keep resetting until enough episodes have finished (the
-    periodic training check: the full seeded Table 2 protocol is ``sacfae.evaluation``).
-    """
-    records: list[dict[str, float]] = []
-    td = env.reset()
-    max_steps = getattr(getattr(env, "config", None), "max_steps", 400)
-    limit = (episodes // env.batch_size.numel() + 2) * (max_steps + 1)
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(limit):
-            td = policy(td)
-            out, td = env.step_and_maybe_reset(td)
-            done = out.get(("next", "done"))
-            if bool(done.any()):
-                records.extend(episode_records(out.get("next"), done))
-                if len(records) >= episodes:
-                    break
-    return records[:episodes]
-
-
-def summarize(records: list[dict[str, float]]) -> dict[str, float]:
-    """Rates and means of episode records: success / crash / timeout rate, return, length,
-    SPL (paper eq. 4) and mean speed; empty input gives an empty dict."""
-    if not records:
-        return {}
-    n = len(records)
-
-    def mean(key):
-        return sum(r.get(key, 0.0) for r in records) / n
-
-    spl = sum(r["success"] * r["start_goal_distance"]
-              / max(r["path_length"], r["start_goal_distance"], 1e-9) for r in records) / n
-    return {"success_rate": mean("success"), "crash_rate": mean("crash"),
-            "timeout_rate": mean("timeout"), "return": mean("return"), "length": mean("length"),
-            "spl": spl, "mean_speed": mean("mean_speed"), "episodes": float(n)}

@@ -1,59 +1,74 @@
-"""One typed training config (STYLE #8): nested dataclasses, a docstring per field, defaults in
-exactly one place (the field defaults below are the paper's values, Table 1 / SPEC §6), presets
-by name that override a few fields, unknown keys and bad values rejected with the accepted ones.
+"""The training config (STYLE #8): ONE typed tree of frozen dataclasses, a docstring per field,
+defaults in exactly one place (the field defaults are the paper's values, Table 1 / SPEC §6), the
+env's own :class:`~sacfae.envs.NavConfig` as its ``env`` section, presets by name that override a
+few keys, and one parser (:mod:`sacfae.envs.config_tree`) for presets, ``--set KEY=VALUE``,
+``--env KEY=VALUE`` and saved ``config.json`` files alike.
 
-    cfg = make_config("quick", {"env.density": "simple", "train.episodes": 50})
+    cfg = make_config("quick", {"env.forest.density": "simple", "train.episodes": 50})
     save_config(cfg, "runs/x/config.json"); cfg2 = load_config("runs/x/config.json")
 
-Presets:
-    ``paper``  Table 1 as written: 1200 episodes, 200 updates per finished episode, batch 256,
-               replay 25,600, 16 parallel envs on the ``medium`` forest.
-    ``quick``  learns something visible on a 2-core CPU in about 10 minutes: an empty field
-               (density ``empty``: no obstacles, so only the goal-seeking half of the task).
-               The paper's networks cost ~1.5 s per batch-16 update on such a CPU (measured), so
-               this preset shrinks what it must: a 32x24 depth image (same 120° FOV; the empty
-               field shows only ground), MLPs of 2 x 256, 64 latent features, batch 32, 4 envs,
-               a goal 8 m away that the drone starts facing (``initial_yaw="goal"``),
-               200-step episodes, 100 updates per finished episode, 100 episodes and a smaller
-               replay. The algorithm is the paper's. (Measured: with a 10 m goal at a random
-               bearing and 4,800 updates it had not learned yet.)
-    ``smoke``  seconds: for tests of the plumbing, not for learning (tiny budget, 32x24 depth,
-               tiny networks, small replay).
+    Config
+      seed, device, preset
+      env         NavConfig: task, camera, dynamics, reward, forest (sacfae.envs.nav_config)
+      model       encoder and head sizes             loss        SAC + reconstruction settings
+      optim       Adam, batch, update schedule       replay      capacity, storage dtype
+      collect     parallel envs, round size          curriculum  thinned training forests
+      train       budget, evaluation, logging, checkpoints, speed switches
+
+Presets (:data:`PRESETS`):
+    ``paper``   Table 1 as written: 1200 episodes, 200 updates per finished episode, batch 256,
+                replay 25,600, 16 parallel envs on the ``medium`` forest; a GPU job.
+    ``laptop``  the default of ``sacfae-train``: the paper's algorithm at a scale a 2-core CPU
+                trains in the ``medium`` forest (its levers and their measured effects are in
+                BENCHMARKS.md).
+    ``quick``   an empty field, an 8 m goal the drone starts facing: the goal-seeking half of the
+                task in minutes (32x24 depth, MLPs of 2 x 256, batch 32, 4 envs).
+    ``smoke``   seconds: for tests of the plumbing, not for learning.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
+import math
 import os
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-ENCODERS = ("fae", "rae", "cnn", "vit")
-DENSITIES = ("empty", "simple", "medium", "complex")
+from .envs.config_tree import ConfigError, from_dict, keys, override, to_dict
+from .envs.nav_config import NavConfig
+from .modules.factories import ENCODERS
+
+__all__ = ["ConfigError", "Config", "ModelConfig", "LossConfig", "OptimConfig", "ReplayConfig",
+           "CollectConfig", "CurriculumConfig", "TrainConfig", "PRESETS", "make_config", "apply_overrides",
+           "accepted_keys", "config_to_dict", "config_from_dict", "save_config", "load_config",
+           "resolve_device", "LOSS_FUNCTIONS", "REPLAY_DTYPES"]
+
 LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 REPLAY_DTYPES = ("uint8", "float16", "float32")
+AUTOCASTS = ("none", "bf16")
 
 
-class ConfigError(ValueError):
-    """A config key or value that is not accepted; the message names the accepted ones."""
+def _positive_ints(obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+            raise ConfigError(f"{type(obj).__name__}.{name}={value!r} must be an integer >= 1")
 
 
-@dataclass
-class EnvConfig:
-    density: str = "medium"
-    """Forest density (SPEC §4): ``simple`` / ``medium`` / ``complex`` = 0.1 / 0.5 / 0.9
-    obstacles per 10 m²; ``empty`` is a field with no obstacles (``quick`` preset)."""
-    num_envs: int = 16
-    """Parallel environments stepped as one batch; updates scale with finished episodes."""
-    max_steps: int = 400
-    """Episode time limit t_max in control steps (Table 1: max time steps 400)."""
-    options: dict = field(default_factory=dict)
-    """Extra keyword arguments for ``ForestNavEnv`` (its ``NavConfig`` fields, e.g.
-    ``{"noise_std": 0.0}``); validated by the environment itself."""
+def _non_negative_ints(obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+            raise ConfigError(f"{type(obj).__name__}.{name}={value!r} must be an integer >= 0")
 
 
-@dataclass
+def _choice(obj, name, choices):
+    value = getattr(obj, name)
+    if value not in choices:
+        raise ConfigError(f"{type(obj).__name__}.{name}={value!r} is not accepted; accepted: {', '.join(choices)}")
+
+
+@dataclass(frozen=True)
 class ModelConfig:
     encoder: str = "fae"
     """Image encoder: ``fae`` (paper), ``rae`` (SAC-AE baseline), ``cnn`` or ``vit``
@@ -70,16 +85,25 @@ class ModelConfig:
     """Scale the state entries by ``ForestNavEnv.state_scale`` (goal by the goal distance,
     velocity and acceleration by their limits) before the measurement encoders; the paper does
     not say how its measurements were scaled."""
+    goal_direction: bool = False
+    """With ``normalize_state``: give the measurement encoders the goal's unit direction and
+    scaled distance instead of the scaled goal vector (``sacfae.modules.MeasurementEncoder``)."""
+
+    def __post_init__(self):
+        _choice(self, "encoder", ENCODERS)
+        _positive_ints(self, "feature_dim", "hidden", "mlp_depth", "measurement_dim")
+        if self.goal_direction and not self.normalize_state:
+            raise ConfigError("model.goal_direction=true needs model.normalize_state=true")
 
 
-@dataclass
+@dataclass(frozen=True)
 class LossConfig:
     gamma: float = 0.95
     """Discount factor γ (Table 1)."""
     loss_function: str = "l2"
     """Critic regression loss passed to ``SACLoss``: ``l2`` is SAC-AE's MSE on each Q head
     (TorchRL's default is smooth-L1)."""
-    target_entropy: Any = "auto"
+    target_entropy: float | str = "auto"
     """SAC's target entropy; ``auto`` = −(action dims) = −4."""
     alpha_init: float = 0.1
     """Initial temperature α of automatic entropy tuning: SAC-AE's ``init_temperature`` 0.1
@@ -96,8 +120,24 @@ class LossConfig:
     target_update_interval: int = 2
     """Target networks are soft-updated every this many gradient updates (Table 1)."""
 
+    def __post_init__(self):
+        if not 0.0 < self.gamma < 1.0:
+            raise ConfigError(f"loss.gamma={self.gamma!r} must lie in (0, 1)")
+        _choice(self, "loss_function", LOSS_FUNCTIONS)
+        if not (self.target_entropy == "auto" or isinstance(self.target_entropy, float)):
+            raise ConfigError(f"loss.target_entropy={self.target_entropy!r}: accepted values are 'auto' or a number")
+        if not (math.isfinite(self.alpha_init) and self.alpha_init > 0):
+            raise ConfigError(f"loss.alpha_init={self.alpha_init!r} must be a finite number > 0")
+        for name in ("latent_lambda", "decoder_weight_decay"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ConfigError(f"loss.{name}={getattr(self, name)!r} must be a finite number >= 0")
+        for name in ("tau_encoder", "tau_qvalue"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ConfigError(f"loss.{name}={getattr(self, name)!r} must lie in (0, 1]")
+        _positive_ints(self, "target_update_interval")
 
-@dataclass
+
+@dataclass(frozen=True)
 class OptimConfig:
     lr: float = 3e-4
     """Adam learning rate for every network and for log α (Table 1)."""
@@ -113,8 +153,15 @@ class OptimConfig:
     min_replay: int = 256
     """No update before the replay holds this many transitions."""
 
+    def __post_init__(self):
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ConfigError(f"optim.lr={self.lr!r} must be a finite number > 0")
+        _positive_ints(self, "batch_size")
+        _non_negative_ints(self, "updates_per_episode", "max_updates_per_round", "init_random_steps",
+                           "min_replay")
 
-@dataclass
+
+@dataclass(frozen=True)
 class ReplayConfig:
     capacity: int = 25_600
     """Replay capacity in transitions (Table 1: ≈ 50 episodes)."""
@@ -122,41 +169,83 @@ class ReplayConfig:
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""
 
+    def __post_init__(self):
+        _positive_ints(self, "capacity")
+        _choice(self, "depth_dtype", REPLAY_DTYPES)
 
-@dataclass
+
+@dataclass(frozen=True)
 class CollectConfig:
+    num_envs: int = 16
+    """Parallel environments stepped as one batch; updates scale with finished episodes."""
     episodes_per_round: int = 1
     """A collection round ends once this many episodes have finished (Algorithm 1 trains after
     each episode)."""
     max_steps_per_round: int = 400
     """A round also ends after this many batched steps, whatever finished."""
 
+    def __post_init__(self):
+        _positive_ints(self, "num_envs", "episodes_per_round", "max_steps_per_round")
 
-@dataclass
+
+@dataclass(frozen=True)
 class CurriculumConfig:
     start_fraction: float = 1.0
     """Share of each training forest's obstacles kept at the first episode (1: no curriculum);
     ``ForestNavEnv.set_obstacle_fraction``. Evaluation always flies full forests."""
+    start_goal_radius: float = 0.0
+    """Goal distance (m) of the first training episodes, growing linearly to ``env.task.goal_radius``
+    over ``episodes`` (0: no goal-distance curriculum); ``ForestNavEnv.set_goal_radius``."""
     episodes: int = 0
-    """Finished episodes over which the share grows linearly from ``start_fraction`` to 1."""
+    """Finished episodes over which the curriculum reaches the full task."""
+
+    def __post_init__(self):
+        if not 0.0 <= self.start_fraction <= 1.0:
+            raise ConfigError(f"curriculum.start_fraction={self.start_fraction!r} must lie in [0, 1]")
+        if not (math.isfinite(self.start_goal_radius) and self.start_goal_radius >= 0):
+            raise ConfigError(f"curriculum.start_goal_radius={self.start_goal_radius!r} must be a finite number >= 0")
+        _non_negative_ints(self, "episodes")
+
+    @property
+    def thins_forests(self) -> bool:
+        return self.start_fraction < 1.0 and self.episodes > 0
+
+    @property
+    def shortens_goals(self) -> bool:
+        return self.start_goal_radius > 0 and self.episodes > 0
+
+    @property
+    def active(self) -> bool:
+        return self.thins_forests or self.shortens_goals
+
+    def _progress(self, episodes_done: int) -> float:
+        return min(1.0, episodes_done / self.episodes) if self.episodes > 0 else 1.0
+
+    def goal_radius(self, episodes_done: int, final: float) -> float:
+        """The training goals' distance after ``episodes_done`` finished episodes."""
+        if not self.shortens_goals:
+            return final
+        return self.start_goal_radius + (final - self.start_goal_radius) * self._progress(episodes_done)
 
     def fraction(self, episodes_done: int) -> float:
         """The share of obstacles kept after ``episodes_done`` finished episodes."""
-        if self.episodes <= 0 or self.start_fraction >= 1.0:
+        if not self.thins_forests:
             return 1.0
-        progress = min(1.0, episodes_done / self.episodes)
-        return self.start_fraction + (1.0 - self.start_fraction) * progress
+        return self.start_fraction + (1.0 - self.start_fraction) * self._progress(episodes_done)
 
 
-@dataclass
+@dataclass(frozen=True)
 class TrainConfig:
     episodes: int = 1200
     """Training stops after this many finished episodes (the paper trains 1200)."""
     eval_every: int = 100
     """Run a greedy evaluation every this many finished episodes (0: only at the end)."""
     eval_episodes: int = 10
-    """Episodes per periodic greedy evaluation, 0 for none (the seeded Table 2 evaluation is
-    ``sacfae-evaluate``)."""
+    """Episodes per periodic greedy evaluation, 0 for none; the policy of the best one is kept
+    (``best_policy.pt``)."""
+    final_episodes: int = 0
+    """Seeded episodes of the closing comparison (``sacfae.evaluation``: the kept policy beside
+    the blind goal-seeking controller on the same forests, never trained on), 0 for none."""
     checkpoint_every: int = 50
     """Write a checkpoint every this many finished episodes (and always at the end)."""
     log_every: int = 1
@@ -175,32 +264,92 @@ class TrainConfig:
     """CPU threads of torch's intra-op pool (``torch.set_num_threads``); 0 keeps torch's default
     (one per core). The float results of a CPU run depend on it (reductions split by thread)."""
 
+    def __post_init__(self):
+        _positive_ints(self, "episodes", "log_every")
+        _non_negative_ints(self, "eval_every", "eval_episodes", "final_episodes", "checkpoint_every", "threads")
+        _choice(self, "autocast", AUTOCASTS)
 
-@dataclass
+
+@dataclass(frozen=True)
 class Config:
     preset: str = "paper"
     """Name of the preset these values started from (informational)."""
     seed: int = 0
-    """Seeds torch once in the recipe and the env's own generator."""
+    """Seeds torch once at the start of a run and the envs' own generators."""
     device: str = "auto"
     """Torch device for envs, networks and replay; ``auto`` = ``cuda`` if available else ``cpu``."""
-    env: EnvConfig = field(default_factory=EnvConfig)
+    env: NavConfig = field(default_factory=NavConfig)
+    """The environment: task, camera, dynamics, reward, forest (``sacfae.envs.nav_config``)."""
     model: ModelConfig = field(default_factory=ModelConfig)
+    """Encoder and head sizes."""
     loss: LossConfig = field(default_factory=LossConfig)
+    """SAC and reconstruction settings."""
     optim: OptimConfig = field(default_factory=OptimConfig)
+    """Adam, batch and update schedule."""
     replay: ReplayConfig = field(default_factory=ReplayConfig)
+    """Replay capacity and storage."""
     collect: CollectConfig = field(default_factory=CollectConfig)
+    """Parallel envs and collection rounds."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    """Thinner forests and nearer goals early in training."""
     train: TrainConfig = field(default_factory=TrainConfig)
+    """Budget, evaluation, logging, checkpoints and speed switches."""
 
+    def __post_init__(self):
+        if not (isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0):
+            raise ConfigError(f"seed={self.seed!r} must be an integer >= 0")
+        device = self.device.split(":")
+        if not (self.device == "auto" or (device[0] in ("cpu", "cuda") and
+                                          (len(device) == 1 or (device[0] == "cuda" and device[1].isdigit())))):
+            raise ConfigError(f"device={self.device!r} is not accepted; accepted: auto, cpu, cuda, cuda:<index>")
+        if self.replay.capacity < self.optim.batch_size:
+            raise ConfigError(f"replay.capacity={self.replay.capacity} is smaller than "
+                              f"optim.batch_size={self.optim.batch_size}")
+        if self.curriculum.thins_forests and not self.env.task.regenerate_forest_on_reset:
+            raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs "
+                              "env.task.regenerate_forest_on_reset=true: forests are otherwise drawn once")
+        if self.curriculum.start_goal_radius > self.env.task.goal_radius:
+            raise ConfigError(f"curriculum.start_goal_radius={self.curriculum.start_goal_radius!r} is beyond the "
+                              f"task's env.task.goal_radius={self.env.task.goal_radius!r}")
+
+
+_SMALL_IMAGE = {"env.camera.width": 32, "env.camera.height": 24}
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
+    "laptop": {
+        "env.forest.density": "medium",
+        "env.camera.width": 32,
+        "env.camera.height": 24,
+        "env.task.regenerate_forest_on_reset": True,
+        "env.task.initial_yaw": "goal",
+        "collect.num_envs": 8,
+        "collect.episodes_per_round": 4,
+        "model.feature_dim": 64,
+        "model.hidden": 256,
+        "model.mlp_depth": 2,
+        "model.measurement_dim": 64,
+        "model.normalize_state": True,
+        "model.goal_direction": True,
+        "optim.batch_size": 128,
+        "optim.updates_per_episode": 100,
+        "optim.max_updates_per_round": 800,
+        "optim.init_random_steps": 2000,
+        "curriculum.start_fraction": 0.0,
+        "curriculum.episodes": 300,
+        "train.episodes": 800,
+        "train.eval_every": 50,
+        "train.eval_episodes": 16,
+        "train.final_episodes": 100,
+        "train.checkpoint_every": 50,
+    },
     "quick": {
-        "env.density": "empty",
-        "env.max_steps": 200,
-        "env.options": {"width": 32, "height": 24, "goal_radius": 8.0, "initial_yaw": "goal"},
-        "env.num_envs": 4,
+        **_SMALL_IMAGE,
+        "env.forest.density": "empty",
+        "env.task.max_steps": 200,
+        "env.task.goal_radius": 8.0,
+        "env.task.initial_yaw": "goal",
+        "collect.num_envs": 4,
         "model.feature_dim": 64,
         "model.hidden": 256,
         "model.mlp_depth": 2,
@@ -216,34 +365,15 @@ PRESETS: dict[str, dict[str, Any]] = {
         "train.eval_episodes": 8,
         "train.checkpoint_every": 20,
     },
-    "laptop": {
-        "env.density": "medium",
-        "env.num_envs": 8,
-        "env.options": {"width": 64, "height": 48, "regenerate_forest_on_reset": True},
-        "model.feature_dim": 64,
-        "model.hidden": 256,
-        "model.mlp_depth": 2,
-        "model.measurement_dim": 64,
-        "optim.batch_size": 128,
-        "optim.updates_per_episode": 100,
-        "optim.max_updates_per_round": 800,
-        "optim.init_random_steps": 2000,
-        "collect.episodes_per_round": 4,
-        "collect.max_steps_per_round": 400,
-        "train.episodes": 800,
-        "train.eval_every": 50,
-        "train.eval_episodes": 16,
-        "train.checkpoint_every": 50,
-    },
     "smoke": {
-        "env.density": "empty",
-        "env.options": {"width": 32, "height": 24},
+        **_SMALL_IMAGE,
+        "env.forest.density": "empty",
+        "env.task.max_steps": 12,
         "model.feature_dim": 16,
         "model.hidden": 32,
         "model.mlp_depth": 1,
         "model.measurement_dim": 16,
-        "env.num_envs": 2,
-        "env.max_steps": 12,
+        "collect.num_envs": 2,
         "optim.batch_size": 8,
         "optim.updates_per_episode": 2,
         "optim.max_updates_per_round": 4,
@@ -259,139 +389,32 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
-_CHOICES = {
-    "model.encoder": ENCODERS,
-    "env.density": DENSITIES,
-    "loss.loss_function": LOSS_FUNCTIONS,
-    "replay.depth_dtype": REPLAY_DTYPES,
-    "train.autocast": ("none", "bf16"),
-}
-
-
-def _flat_fields(obj, prefix: str = "") -> dict[str, dataclasses.Field]:
-    out = {}
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
-            out.update(_flat_fields(value, f"{prefix}{f.name}."))
-        else:
-            out[f"{prefix}{f.name}"] = f
-    return out
-
 
 def accepted_keys() -> list[str]:
-    """Every dotted key a config override may name."""
-    return sorted(_flat_fields(Config()))
-
-
-def _flatten(overrides: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat = {}
-    for key, value in overrides.items():
-        full = f"{prefix}{key}"
-        if isinstance(value, Mapping) and full != "env.options":
-            flat.update(_flatten(value, f"{full}."))
-        else:
-            flat[full] = value
-    return flat
-
-
-def _coerce(key: str, value: Any, default: Any) -> Any:
-    if key == "loss.target_entropy":
-        if value == "auto" or (isinstance(value, (int, float)) and not isinstance(value, bool)):
-            return value if value == "auto" else float(value)
-        raise ConfigError(f"{key}={value!r}: accepted values are 'auto' or a number")
-    kind = type(default)
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.lower() in ("true", "false", "1", "0"):
-            return value.lower() in ("true", "1")
-    elif kind is int and isinstance(value, (int, str)) and not isinstance(value, bool):
-        try:
-            return int(value)
-        except ValueError:
-            pass
-    elif kind is float and isinstance(value, (int, float, str)) and not isinstance(value, bool):
-        try:
-            return float(value)
-        except ValueError:
-            pass
-    elif kind is str and isinstance(value, str):
-        return value
-    elif kind is dict and isinstance(value, Mapping):
-        return dict(value)
-    raise ConfigError(f"{key}={value!r}: expected a {kind.__name__}")
-
-
-def _validate(cfg: Config) -> None:
-    for key, choices in _CHOICES.items():
-        section, name = key.split(".")
-        value = getattr(getattr(cfg, section), name)
-        if value not in choices:
-            raise ConfigError(f"{key}={value!r} is not accepted; accepted: {', '.join(choices)}")
-    if not (cfg.device == "auto" or cfg.device.split(":")[0] in ("cpu", "cuda", "mps")):
-        raise ConfigError(f"device={cfg.device!r} is not accepted; accepted: auto, cpu, cuda[:i]")
-    positive = ["env.num_envs", "env.max_steps", "model.hidden", "model.mlp_depth",
-                "model.measurement_dim", "optim.batch_size", "replay.capacity",
-                "collect.episodes_per_round", "collect.max_steps_per_round", "train.episodes",
-                "loss.target_update_interval", "train.log_every", "model.feature_dim"]
-    flat = {k: getattr(getattr(cfg, k.split(".")[0]), k.split(".")[1]) for k in positive}
-    for key, value in flat.items():
-        if value <= 0:
-            raise ConfigError(f"{key}={value!r} must be > 0")
-    if not 0.0 <= cfg.curriculum.start_fraction <= 1.0:
-        raise ConfigError(f"curriculum.start_fraction={cfg.curriculum.start_fraction!r} must be in [0, 1]")
-    if cfg.curriculum.episodes < 0:
-        raise ConfigError(f"curriculum.episodes={cfg.curriculum.episodes!r} must be >= 0")
-    if cfg.curriculum.start_fraction < 1.0 and cfg.curriculum.episodes > 0 and \
-            not cfg.env.options.get("regenerate_forest_on_reset", False):
-        raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs env.options "
-                          "regenerate_forest_on_reset=true: forests are otherwise drawn once")
-    if cfg.train.threads < 0:
-        raise ConfigError(f"train.threads={cfg.train.threads!r} must be >= 0 (0: torch's default)")
-    for key in ("loss.tau_encoder", "loss.tau_qvalue"):
-        value = getattr(cfg.loss, key.split(".")[1])
-        if not 0.0 < value <= 1.0:
-            raise ConfigError(f"{key}={value!r} must be in (0, 1]")
-    if cfg.replay.capacity < cfg.optim.batch_size:
-        raise ConfigError(f"replay.capacity={cfg.replay.capacity} is smaller than "
-                          f"optim.batch_size={cfg.optim.batch_size}")
+    """Every dotted key an override may name."""
+    return keys(Config)
 
 
 def apply_overrides(cfg: Config, overrides: Mapping[str, Any]) -> Config:
-    """Return a copy of ``cfg`` with dotted (``"env.num_envs"``) or nested overrides applied."""
-    cfg = dataclasses.replace(cfg, **{f.name: dataclasses.replace(getattr(cfg, f.name))
-                                      for f in fields(cfg)
-                                      if dataclasses.is_dataclass(getattr(cfg, f.name))})
-    known = _flat_fields(cfg)
-    for key, value in _flatten(overrides).items():
-        if key not in known:
-            raise ConfigError(f"unknown config key {key!r}; accepted keys: "
-                              f"{', '.join(accepted_keys())}")
-        *path, name = key.split(".")
-        target = cfg
-        for part in path:
-            target = getattr(target, part)
-        setattr(target, name, _coerce(key, value, getattr(target, name)))
-    _validate(cfg)
-    return cfg
+    """A copy of ``cfg`` with dotted (``"collect.num_envs"``) or nested overrides applied."""
+    return override(cfg, overrides)
 
 
 def make_config(preset: str = "paper", overrides: Mapping[str, Any] | None = None) -> Config:
-    """Build the config of a named preset, then apply ``overrides`` (dotted or nested keys)."""
+    """The config of a named preset, then ``overrides`` (dotted or nested keys)."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; accepted: {', '.join(PRESETS)}")
-    cfg = apply_overrides(Config(preset=preset), PRESETS[preset])
-    return apply_overrides(cfg, overrides or {})
+    cfg = override(Config(preset=preset), PRESETS[preset])
+    return override(cfg, overrides or {})
 
 
 def config_to_dict(cfg: Config) -> dict[str, Any]:
-    return dataclasses.asdict(cfg)
+    return to_dict(cfg)
 
 
 def config_from_dict(data: Mapping[str, Any]) -> Config:
     """Rebuild a config from :func:`config_to_dict` output; unknown keys are rejected."""
-    return apply_overrides(Config(), data)
+    return from_dict(Config, data)
 
 
 def save_config(cfg: Config, path: str | os.PathLike) -> None:

@@ -41,6 +41,8 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import SACLoss, SoftUpdate
 
+from .config import LossConfig
+
 
 def _net(module: nn.Module) -> nn.Module:
     """The tensor-level network inside a TensorDictModule (or the module itself)."""
@@ -58,8 +60,9 @@ class SACFAELoss(nn.Module):
             ``"state_action_value"``; ``SACLoss`` makes the two heads and their targets.
         decoder: FAE/RAE decoder ``latent -> reconstruction`` of the depth stack, or ``None``.
         action_spec: the env's action spec (for ``target_entropy="auto"`` = −4).
-        gamma, loss_function, target_entropy, alpha_init: SAC settings (see ``LossConfig``).
-        latent_lambda: SAC-AE latent L2 penalty weight λ_z.
+        config: :class:`sacfae.config.LossConfig` (γ, critic loss, target entropy, initial α,
+            latent penalty λ_z); its defaults are the only ones.
+        depth_key, latent_key, latent_detached_key: the image key and the two latent keys.
 
     ``forward(batch)`` takes a replay sample with ``depth``, ``state``, ``action`` and
     ``("next", depth | state | reward | done | terminated)`` and returns a TensorDict of
@@ -76,20 +79,20 @@ class SACFAELoss(nn.Module):
         decoder: nn.Module | None = None,
         *,
         action_spec=None,
-        gamma: float = 0.95,
-        loss_function: str = "l2",
-        target_entropy: str | float = "auto",
-        alpha_init: float = 1.0,
-        latent_lambda: float = 1e-6,
+        config: LossConfig | None = None,
         depth_key: str = "depth",
         latent_key: str = "latent",
         latent_detached_key: str = "latent_detached",
     ):
         super().__init__()
+        config = LossConfig() if config is None else config
+        if not isinstance(config, LossConfig):
+            raise TypeError(f"config must be a sacfae.config.LossConfig, got {type(config).__name__}")
+        self.config = config
         self.encoder = encoder
         self.target_encoder = copy.deepcopy(encoder).requires_grad_(False)
         self.decoder = decoder
-        self.latent_lambda = latent_lambda
+        self.latent_lambda = config.latent_lambda
         self.depth_key, self.latent_key, self.latent_detached_key = (
             depth_key, latent_key, latent_detached_key)
         if latent_key not in critic.in_keys:
@@ -100,11 +103,11 @@ class SACFAELoss(nn.Module):
                              f"{latent_key!r}; it must read the detached key "
                              f"{latent_detached_key!r}")
         self.sac = SACLoss(
-            actor, critic, num_qvalue_nets=2, loss_function=loss_function,
-            action_spec=action_spec, target_entropy=target_entropy, alpha_init=alpha_init,
+            actor, critic, num_qvalue_nets=2, loss_function=config.loss_function,
+            action_spec=action_spec, target_entropy=config.target_entropy, alpha_init=config.alpha_init,
             delay_qvalue=True,
         )
-        self.sac.make_value_estimator(gamma=gamma)
+        self.sac.make_value_estimator(gamma=config.gamma)
         # SACLoss registers its target-entropy buffer lazily, on first use; create it now so
         # that state dicts have the same keys before and after the first update (resume).
         _ = self.sac.target_entropy
@@ -216,13 +219,16 @@ class TargetUpdater:
     Q heads: TorchRL ``SoftUpdate(tau=tau_qvalue)`` on ``SACLoss``'s target parameters.
     Encoder: θ' ← θ' + τ_enc (θ − θ') with ``torch._foreach_lerp_`` over parameters and floating
     buffers (integer buffers such as BatchNorm's ``num_batches_tracked`` are copied).
-    Create it before the first loss call (TorchRL's requirement for ``SoftUpdate``).
+    Create it before the first loss call (TorchRL's requirement for ``SoftUpdate``). The rates and
+    interval of a run are ``LossConfig.tau_encoder`` / ``tau_qvalue`` / ``target_update_interval``.
     """
 
-    def __init__(self, loss: SACFAELoss, tau_encoder: float = 0.025, tau_qvalue: float = 0.005,
-                 interval: int = 2):
-        if interval <= 0:
-            raise ValueError(f"interval={interval} must be > 0")
+    def __init__(self, loss: SACFAELoss, *, tau_encoder: float, tau_qvalue: float, interval: int):
+        if not (isinstance(interval, int) and interval >= 1):
+            raise ValueError(f"interval={interval!r} must be an int >= 1")
+        for name, tau in (("tau_encoder", tau_encoder), ("tau_qvalue", tau_qvalue)):
+            if not 0.0 < tau <= 1.0:
+                raise ValueError(f"{name}={tau!r} must lie in (0, 1]")
         self.qvalue = SoftUpdate(loss.sac, tau=tau_qvalue)
         self.tau_encoder, self.interval = tau_encoder, interval
         src = dict(loss.encoder.named_parameters()) | dict(loss.encoder.named_buffers())
@@ -249,16 +255,17 @@ class TargetUpdater:
         return True
 
 
-def make_optimizer(loss: SACFAELoss, lr: float = 3e-4, decoder_weight_decay: float = 1e-7,
+def make_optimizer(loss: SACFAELoss, *, lr: float, decoder_weight_decay: float,
                    capturable: bool = False) -> torch.optim.Adam:
     """One Adam over every group (lr 3e-4, Table 1); the decoder's group has SAC-AE's weight
-    decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``). Fused on CUDA;
-    ``capturable=True`` for CUDA-graph capture of the step."""
+    decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``). Fused (one kernel
+    over all parameters: ~10 % of a small CPU update, measured); ``capturable=True`` for CUDA-graph
+    capture of the step."""
     groups = loss.parameter_groups()
     param_groups = [{"params": groups[k], "name": k} for k in ("encoder", "actor", "critic", "alpha")]
     if groups["decoder"]:
         param_groups.append({"params": groups["decoder"], "name": "decoder",
                              "weight_decay": decoder_weight_decay})
     params = [p for g in param_groups for p in g["params"]]
-    fused = bool(params) and all(p.is_cuda for p in params)
+    fused = bool(params) and len({p.device.type for p in params}) == 1
     return torch.optim.Adam(param_groups, lr=lr, fused=fused or None, capturable=capturable)

@@ -25,8 +25,9 @@ Bad input (zero episodes, mismatched lengths, negative or non-finite values, fla
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -44,6 +45,7 @@ __all__ = [
     "average_speed",
     "max_speed",
     "compute_metrics",
+    "summarize",
 ]
 
 CONFIDENCE = 0.95
@@ -134,17 +136,10 @@ def _same_length(**arrays: np.ndarray) -> int:
 
 
 def _normal_quantile(confidence: float) -> float:
-    """Two-sided standard-normal quantile z with P(|Z| < z) = confidence (bisection on erf)."""
+    """Two-sided standard-normal quantile z with P(|Z| < z) = confidence."""
     if not 0.0 < confidence < 1.0:
         raise MetricInputError(f"confidence must be in (0, 1), got {confidence}")
-    low, high = 0.0, 10.0
-    for _ in range(100):
-        mid = 0.5 * (low + high)
-        if math.erf(mid / math.sqrt(2.0)) < confidence:
-            low = mid
-        else:
-            high = mid
-    return 0.5 * (low + high)
+    return statistics.NormalDist().inv_cdf(0.5 + confidence / 2.0)
 
 
 def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
@@ -285,3 +280,19 @@ def compute_metrics(
         average_speed=average_speed(path_length, flight_time, **kwargs),
         max_speed=max_speed(episode_max_speed, **kwargs),
     )
+
+
+def summarize(records: Sequence[Mapping[str, float]]) -> dict[str, float]:
+    """Point values of a list of episode records (the env's ``("episode", k)`` statistics):
+    success / crash / timeout rate, SPL (paper eq. 4), mean return, length and speed, and the
+    count ``episodes``; empty input gives an empty dict. For logs; tables use :func:`compute_metrics`."""
+    if not records:
+        return {}
+    col = {k: np.array([r[k] for r in records], dtype=float)
+           for k in ("success", "crash", "timeout", "return", "length", "mean_speed", "start_goal_distance",
+                     "path_length")}
+    return {"success_rate": float(col["success"].mean()), "crash_rate": float(col["crash"].mean()),
+            "timeout_rate": float(col["timeout"].mean()), "return": float(col["return"].mean()),
+            "length": float(col["length"].mean()),
+            "spl": float(spl_per_episode(col["success"], col["start_goal_distance"], col["path_length"]).mean()),
+            "mean_speed": float(col["mean_speed"].mean()), "episodes": float(len(records))}

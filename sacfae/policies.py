@@ -1,10 +1,10 @@
 """The policy interface of evaluation and the non-learned controllers scored beside SAC_FAE.
 
-A *policy* is anything that maps a TensorDict holding ``"depth"`` ``(N, 4, H, W)`` and
-``"state"`` ``(N, 9)`` (SPEC §3) to one holding ``"action"`` ``(N, 4)`` in ``[-1, 1]``:
-a TorchRL actor (``TensorDictModule``), one of the controllers here, or a plain function
-``fn(depth, state) -> action`` wrapped by :func:`from_callable`. :func:`as_policy` accepts all
-three, so learned policies and planners are scored by the same :func:`sacfae.evaluation.evaluate`.
+A *policy* maps a TensorDict holding ``"depth"`` ``(N, 4, H, W)`` and ``"state"`` ``(N, 9)``
+(SPEC §3) to one holding ``"action"`` ``(N, 4)`` in ``[-1, 1]``: a TorchRL actor
+(``TensorDictModule``), one of the controllers here, or a plain function ``fn(depth, state) ->
+action`` wrapped by :func:`from_callable`. A policy that needs the env to be built (its action
+spec, its command ranges) is given as a :class:`PolicyFactory`.
 
 The controllers are ``TensorDictModuleBase`` subclasses, so they also work with
 ``env.rollout`` and TorchRL collectors:
@@ -18,15 +18,19 @@ The controllers are ``TensorDictModuleBase`` subclasses, so they also work with
 
 from __future__ import annotations
 
-import inspect
 import math
-from typing import Callable, Protocol, runtime_checkable
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 
-__all__ = ["Policy", "as_policy", "from_callable", "RandomPolicy", "GoalSeekingPolicy"]
+from .envs.dynamics import DynamicsConfig, command_to_action
+from .modules.heads import action_bounds
+
+__all__ = ["Policy", "PolicyFactory", "as_policy", "from_callable", "RandomPolicy", "GoalSeekingPolicy"]
 
 
 @runtime_checkable
@@ -34,6 +38,15 @@ class Policy(Protocol):
     """Anything called on an observation TensorDict that returns it with ``"action"`` written."""
 
     def __call__(self, tensordict: TensorDictBase) -> TensorDictBase: ...
+
+
+@dataclass(frozen=True)
+class PolicyFactory:
+    """A policy built from the env it will fly in: ``build(env) -> policy``, called once per env."""
+
+    name: str
+    """The method's name in tables."""
+    build: Callable
 
 
 def from_callable(
@@ -47,52 +60,15 @@ def from_callable(
     return TensorDictModule(fn, in_keys=list(in_keys), out_keys=[out_key])
 
 
-def _required_positional(fn) -> int | None:
-    try:
-        params = inspect.signature(fn).parameters.values()
-    except (TypeError, ValueError):  # builtins without a signature
-        return None
-    kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    return sum(1 for p in params if p.kind in kinds and p.default is inspect.Parameter.empty)
-
-
 def as_policy(policy) -> Policy:
-    """Return ``policy`` as a TensorDict -> TensorDict policy.
-
-    TensorDict modules are returned unchanged; a callable with two required positional
-    parameters is taken as ``fn(depth, state) -> action`` and wrapped; any other callable of one
-    argument is taken to map a TensorDict to a TensorDict.
-    """
-    if isinstance(policy, TensorDictModuleBase):
+    """``policy`` if it is a TensorDict module or a callable ``td -> td``; plain functions of
+    ``(depth, state)`` must be wrapped with :func:`from_callable` first."""
+    if isinstance(policy, TensorDictModuleBase) or callable(policy):
         return policy
-    if not callable(policy):
-        raise TypeError(
-            f"policy must be a TensorDictModule, a callable(tensordict) -> tensordict or a "
-            f"callable(depth, state) -> action; got {type(policy).__name__}"
-        )
-    n = _required_positional(policy)
-    if n == 2:
-        return from_callable(policy)
-    if n not in (None, 1):
-        raise TypeError(
-            f"policy callable takes {n} required positional arguments; expected 1 "
-            "(tensordict) or 2 (depth, state)"
-        )
-    return policy
-
-
-def _bounds(action_spec) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per-dimension low/high of a Bounded action spec, reduced to the action dimension."""
-    space = getattr(action_spec, "space", None)
-    if space is None or not hasattr(space, "low"):
-        raise TypeError(f"action_spec must be a torchrl Bounded spec, got {type(action_spec).__name__}")
-    low, high = space.low, space.high
-    dim = low.shape[-1]
-    low, high = low.reshape(-1, dim), high.reshape(-1, dim)
-    # A batched env repeats one box per env; keep one row so any batch size can be served.
-    if not (torch.equal(low, low[:1].expand_as(low)) and torch.equal(high, high[:1].expand_as(high))):
-        raise ValueError("action_spec bounds differ between envs; RandomPolicy needs one box for all")
-    return low[0].clone(), high[0].clone()
+    raise TypeError(
+        f"policy must be a TensorDictModule or a callable(tensordict) -> tensordict (wrap a "
+        f"fn(depth, state) -> action with sacfae.policies.from_callable); got {type(policy).__name__}"
+    )
 
 
 class RandomPolicy(TensorDictModuleBase):
@@ -110,7 +86,7 @@ class RandomPolicy(TensorDictModuleBase):
 
     def __init__(self, action_spec, generator: torch.Generator | None = None, seed: int = 0):
         super().__init__()
-        low, high = _bounds(action_spec)
+        low, high = action_bounds(action_spec)
         self.register_buffer("low", low)
         self.register_buffer("high", high)
         if generator is None:
@@ -137,54 +113,34 @@ class GoalSeekingPolicy(TensorDictModuleBase):
         vz       = clamp(climb_gain * g_z, ±vz_max)
 
     i.e. it turns on the spot when the goal is behind and slows down near the goal so it does
-    not orbit it. Commands are mapped back to ``[-1, 1]`` by inverting the env's action map
-    (``sacfae.envs.dynamics.action_to_command``: vx affine onto ``k·vx_range``, the others
-    ``a·k·max``); :meth:`from_env` reads those bounds from an env.
+    not orbit it. Commands go back to ``[-1, 1]`` through the inverse of the env's action map
+    (``sacfae.envs.dynamics.command_to_action`` with the env's ``DynamicsConfig``);
+    :meth:`from_env` reads that config from an env. The gains are this controller's own.
     """
 
     in_keys = ["state"]
     out_keys = ["action"]
 
-    def __init__(
-        self,
-        cruise_speed: float = 2.0,
-        yaw_gain: float = 2.0,
-        approach_gain: float = 1.0,
-        climb_gain: float = 1.0,
-        vx_range: tuple[float, float] = (-0.6, 3.0),
-        vy_max: float = 2.0,
-        vz_max: float = 2.0,
-        yaw_rate_max: float = 1.6,
-        action_scale: float = 1.0,
-    ):
+    def __init__(self, dynamics: DynamicsConfig, *, cruise_speed: float = 2.0, yaw_gain: float = 2.0,
+                 approach_gain: float = 1.0, climb_gain: float = 1.0):
         super().__init__()
+        if not isinstance(dynamics, DynamicsConfig):
+            raise TypeError(f"dynamics must be a DynamicsConfig, got {type(dynamics).__name__}")
         for name, value in (("cruise_speed", cruise_speed), ("yaw_gain", yaw_gain),
-                            ("approach_gain", approach_gain), ("climb_gain", climb_gain),
-                            ("vy_max", vy_max), ("vz_max", vz_max), ("yaw_rate_max", yaw_rate_max),
-                            ("action_scale", action_scale)):
+                            ("approach_gain", approach_gain), ("climb_gain", climb_gain)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"GoalSeekingPolicy {name} must be a finite number > 0, got {value!r}")
-        lo, hi = vx_range
-        if not lo < hi:
-            raise ValueError(f"vx_range must be (low, high) with low < high, got {vx_range!r}")
+        self.dynamics = dynamics
         self.cruise_speed = cruise_speed
         self.yaw_gain = yaw_gain
         self.approach_gain = approach_gain
         self.climb_gain = climb_gain
-        # Physical command limits (k applied), used both to clamp and to normalise.
-        k = action_scale
-        self.vx_low, self.vx_high = k * lo, k * hi
-        self.vy_max, self.vz_max, self.yaw_rate_max = k * vy_max, k * vz_max, k * yaw_rate_max
+        (self.vx_low, self.vx_high), _, self.vz_max, self.yaw_rate_max = dynamics.command_limits()
 
     @classmethod
-    def from_env(cls, env, **kwargs) -> "GoalSeekingPolicy":
-        """Build with the command bounds of ``env`` (a ``ForestNavEnv``); ``kwargs`` set the gains."""
-        config = getattr(env, "config", None)
-        if not hasattr(config, "dynamics_params"):
-            raise TypeError(f"{type(env).__name__} has no NavConfig at env.config; pass the bounds explicitly")
-        params = config.dynamics_params()
-        return cls(vx_range=tuple(params.vx_range), vy_max=params.vy_max, vz_max=params.vz_max,
-                   yaw_rate_max=params.yaw_rate_max, action_scale=params.action_scale, **kwargs)
+    def from_env(cls, env, **gains) -> "GoalSeekingPolicy":
+        """Build with the command map of ``env`` (a ``ForestNavEnv``); ``gains`` as in ``__init__``."""
+        return cls(env.config.dynamics, **gains)
 
     def commands(self, state: torch.Tensor) -> torch.Tensor:
         """Body commands ``(vx, vy, vz, yaw_rate)`` for a batch of ``state (..., 9)`` vectors."""
@@ -199,13 +155,6 @@ class GoalSeekingPolicy(TensorDictModuleBase):
         vz = (self.climb_gain * g[..., 2]).clamp(-self.vz_max, self.vz_max)
         return torch.stack([vx, torch.zeros_like(vx), vz, yaw_rate], dim=-1)
 
-    def command_to_action(self, command: torch.Tensor) -> torch.Tensor:
-        """Inverse of the env's action map: body commands -> actions in ``[-1, 1]``."""
-        vx = 2.0 * (command[..., 0] - self.vx_low) / (self.vx_high - self.vx_low) - 1.0
-        action = torch.stack([vx, command[..., 1] / self.vy_max, command[..., 2] / self.vz_max,
-                              command[..., 3] / self.yaw_rate_max], dim=-1)
-        return action.clamp(-1.0, 1.0)
-
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        tensordict.set("action", self.command_to_action(self.commands(tensordict.get("state"))))
+        tensordict.set("action", command_to_action(self.commands(tensordict.get("state")), self.dynamics))
         return tensordict

@@ -12,17 +12,16 @@ Tables are GitHub-flavoured markdown. Markdown has no multi-row headers, so Tabl
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Union
+from typing import Union
 
+from .envs.forest_config import PAPER_DENSITIES
 from .metrics import SceneMetrics
-
-if TYPE_CHECKING:  # evaluation imports this module; avoid the cycle at run time
-    from .evaluation import EvaluationResult
+from .results import EvaluationResult
 
 __all__ = ["PAPER_TABLE2", "SCENES", "TABLE2_COLUMNS", "format_table", "format_table2"]
 
-SCENES = ("simple", "medium", "complex")
-"""Scene 1, 2, 3 of the paper, in Table 2's column order."""
+SCENES = tuple(PAPER_DENSITIES)
+"""Scene 1, 2, 3 of the paper (simple, medium, complex), in Table 2's column order."""
 
 TABLE2_COLUMNS = ("SR", "CR", "SPL", "Avg", "Max")
 
@@ -51,7 +50,7 @@ PAPER_TABLE2: dict[str, dict[str, dict[str, float]]] = {
 """Table 2 of the paper: ``PAPER_TABLE2[method][scene][column]``."""
 
 MetricsByScene = Mapping[str, SceneMetrics]
-Results = Union["EvaluationResult", MetricsByScene]
+Results = Union[EvaluationResult, MetricsByScene]
 
 
 def _metrics(result: Results) -> MetricsByScene:

@@ -1,19 +1,27 @@
 """Algorithm 1 of the paper: collect from N envs, then 200 gradient updates per finished episode;
-logging, periodic greedy evaluation, atomic checkpoints and exact resume.
+logging, periodic greedy evaluation, atomic checkpoints and resume.
 
-One *round* = :meth:`BatchCollector.collect` until ``collect.episodes_per_round`` episodes have
-finished, then ``optim.updates_per_episode × finished`` updates (capped by
-``optim.max_updates_per_round``; none before the replay holds ``optim.min_replay``). Networks act
+One *round* reads top to bottom in :meth:`Trainer.run`: **schedule** (the curriculum thins the
+training forests) -> **collect** (:meth:`BatchCollector.collect` until
+``collect.episodes_per_round`` episodes have finished) -> **update**
+(``optim.updates_per_episode × finished`` updates, capped by ``optim.max_updates_per_round``; none
+before the replay holds ``optim.min_replay``) -> **log** (a row every ``train.log_every`` rounds,
+and whenever an evaluation or a checkpoint is due) -> **evaluate** (every ``train.eval_every``
+episodes: greedy flights on fixed seeded episodes, the best policy kept as ``best_policy.pt``) ->
+**checkpoint** (every ``train.checkpoint_every`` episodes, at the end and on Ctrl-C). Networks act
 in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
 
 Hot path: loss terms are accumulated on the device; values reach the host once per log row.
-A checkpoint is written only right after a log row, so ``resume`` truncates the CSV to the
-checkpoint's round and continues with no lost or duplicated rows. The policy of the best greedy
-evaluation is also kept (``best_policy.pt``; SAC's last policy is not always its best). A Ctrl-C
-(SIGINT) lets the current round finish, then logs a row, writes a checkpoint and returns (the
-summary says ``interrupted``), so ``--resume`` loses nothing; a second Ctrl-C stops at once, and
-then at most the rounds since the last checkpoint are lost. The replay is not checkpointed (the
-paper's 25,600 transitions are ~3.9 GB): a resumed run refills it before updating again.
+
+Resume, exactly what it restores: networks, targets, α, the optimizer, the target-update count,
+the counters, the best evaluation and torch's global RNG. What it does not: the replay (the
+paper's 25,600 transitions are ~3.9 GB; a resumed run refills it before updating again) and the
+env's episode stream (the env is re-seeded with ``seed + RESUME_SEED_STRIDE × rounds``, so new
+episodes follow, not the ones the killed run would have flown). A resumed run is therefore a valid
+continuation, not a bit-identical replay of an uninterrupted one. The CSV is cut back to the
+checkpoint's round, so no row is lost or duplicated. A first Ctrl-C (SIGINT) lets the current
+round finish, then logs a row, writes a checkpoint and returns (``interrupted`` in the summary);
+a second one stops at once.
 """
 
 from __future__ import annotations
@@ -22,24 +30,36 @@ import contextlib
 import signal
 import threading
 import time
-from pathlib import Path
 
 import torch
+from torchrl import timeit
 from tqdm.auto import tqdm
 
+from .checkpoint import BEST_POLICY_NAME as BEST_POLICY
 from .checkpoint import load_checkpoint, save_checkpoint
-from .collect import BatchCollector, greedy_rollout, summarize
+from .collect import BatchCollector
 from .config import Config, config_to_dict, save_config
+from .envs.rewards import REWARD_TERMS
 from .loss import LOSS_KEYS, total_loss
-from .logging import RunLogger, plot_learning_curve
+from .metrics import summarize
+from .rollout import fly_wave
+from .run_folder import RunFolder
+from .run_log import RunLogger, plot_learning_curve
 
-BEST_POLICY = "best_policy.pt"
+__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
+
+EVAL_SEED_OFFSET = 10_000
+"""The periodic evaluation's episodes come from seeds ``seed + EVAL_SEED_OFFSET + wave``: other
+forests than training's, the same ones at every evaluation (so evaluations compare)."""
+RESUME_SEED_STRIDE = 7919
+"""A resumed run re-seeds its env with ``seed + RESUME_SEED_STRIDE × rounds`` (a prime: the
+streams of different resume points do not line up)."""
+PROGRESS_WINDOW = 20
+"""Episodes the progress bar's success rate and return average over."""
 TRAIN_KEYS = ("episodes", "env_steps", "updates", "success_rate", "crash_rate", "timeout_rate",
-              "return", "length", "mean_speed", "replay_size", "obstacle_fraction")
-EVAL_KEYS = ("success_rate", "crash_rate", "timeout_rate", "return", "length", "spl",
-             "mean_speed")
+              "return", "length", "mean_speed", "replay_size", "obstacle_fraction", "goal_radius")
+EVAL_KEYS = ("success_rate", "crash_rate", "timeout_rate", "return", "length", "spl", "mean_speed")
 LOSS_LOG = (*LOSS_KEYS, "alpha", "entropy", "td_error", "reconstruction_mse")
-REWARD_TERMS = ("progress", "time", "blind", "goal", "crash")
 TIME_KEYS = ("collect_s", "update_s", "updates_per_s", "env_steps_per_s", "elapsed_s")
 
 
@@ -84,28 +104,47 @@ def log_keys() -> list[str]:
             + [f"time/{k}" for k in TIME_KEYS])
 
 
-class Trainer:
-    """Runs Algorithm 1 for ``cfg.train.episodes`` finished episodes into ``folder``."""
+class _RowWindow:
+    """What happened since the last log row: episodes, summed losses and reward terms."""
 
-    def __init__(self, cfg: Config, folder, *, env, eval_env, agent, loss, optimizer, updater,
-                 replay, policy, resume: bool = False):
-        self.cfg, self.folder = cfg, Path(folder)
+    def __init__(self):
+        self.episodes, self.loss_sum, self.loss_rounds, self.reward_sum = [], None, 0, {}
+        self.transitions = self.updates = 0
+
+    def add(self, stats, losses, updates: int) -> None:
+        self.episodes += stats.episodes
+        self.updates += updates
+        if losses is not None:
+            self.loss_sum = losses if self.loss_sum is None else self.loss_sum + losses
+            self.loss_rounds += 1
+        for k, v in stats.reward_terms.items():
+            self.reward_sum[k] = self.reward_sum.get(k, 0.0) + v
+        self.transitions += stats.transitions
+
+
+class Trainer:
+    """Runs Algorithm 1 for ``cfg.train.episodes`` finished episodes into the locked ``run`` folder."""
+
+    def __init__(self, cfg: Config, run: RunFolder, *, env, eval_env, agent, loss, optimizer, updater,
+                 replay, policy):
+        self.cfg, self.run_folder, self.folder = cfg, run, run.path
         self.env, self.eval_env, self.agent = env, eval_env, agent
         self.loss, self.optimizer, self.updater = loss, optimizer, updater
         self.replay, self.policy = replay, policy
         self.collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
-        self.counters = {"rounds": 0, "episodes": 0, "env_steps": 0, "updates": 0,
-                         "elapsed_s": 0.0}
+        self.counters = {"rounds": 0, "episodes": 0, "env_steps": 0, "updates": 0, "elapsed_s": 0.0}
         self.update_step = make_update_step(loss, optimizer, compile=cfg.train.compile,
-                                            cudagraphs=cfg.train.cudagraphs,
-                                            autocast=cfg.train.autocast)
+                                            cudagraphs=cfg.train.cudagraphs, autocast=cfg.train.autocast)
         self.best_eval = (-1.0, -float("inf"))  # (success rate, return) of the best evaluation
-        self.folder.mkdir(parents=True, exist_ok=True)
-        resumed = resume and (self.folder / "checkpoint.pt").exists()
-        self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard, resume=resumed)
-        if resumed:
+        self._stop_requested = False
+        self._cuda = self.loss.sac.log_alpha.is_cuda
+        if run.resumed:
             self._restore()
-        self._last_updates = self.counters["updates"]
+        self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard,
+                                resume_step=int(self.counters["rounds"]) if run.resumed else None)
+        if run.resumed:
+            print(f"resumed {self.folder} at round {self.counters['rounds']} ({self.counters['episodes']} episodes; "
+                  f"{self.logger.dropped} later log rows dropped)")
         save_config(cfg, self.folder / "config.json")
 
     # ------------------------------------------------------------------ state
@@ -113,8 +152,7 @@ class Trainer:
         return {
             "config": config_to_dict(self.cfg),
             "specs": self.agent.specs.to_dict(),
-            "policy": {"encoder": self.agent.encoder.state_dict(),
-                       "actor": self.agent.actor.state_dict()},
+            "policy": {"encoder": self.agent.encoder.state_dict(), "actor": self.agent.actor.state_dict()},
             "loss": self.loss.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "updater_calls": self.updater.calls,
@@ -130,18 +168,14 @@ class Trainer:
         self.optimizer.load_state_dict(payload["optimizer"])
         self.updater.calls = int(payload["updater_calls"])
         self.counters.update(payload["counters"])
-        self.best_eval = tuple(payload.get("best_eval", self.best_eval))
+        self.best_eval = tuple(payload["best_eval"])
         torch.set_rng_state(payload["rng"]["torch"].cpu())
         if "cuda" in payload["rng"] and torch.cuda.is_available():
             torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
         self.collector.total_transitions = int(self.counters["env_steps"])
-        dropped = self.logger.truncate_after(int(self.counters["rounds"]))
-        # New episodes after a resume: the env's generator moves on with the round count.
-        self.env.set_seed(self.cfg.seed + 7919 * int(self.counters["rounds"]))
-        print(f"resumed {self.folder} at round {self.counters['rounds']} "
-              f"({self.counters['episodes']} episodes; {dropped} later log rows dropped)")
+        self.env.set_seed(self.cfg.seed + RESUME_SEED_STRIDE * int(self.counters["rounds"]))
 
-    def checkpoint(self) -> Path:
+    def checkpoint(self):
         return save_checkpoint(self.folder, self.state())
 
     def save_if_best(self, result: dict[str, float]) -> bool:
@@ -152,29 +186,82 @@ class Trainer:
             return False
         self.best_eval = score
         state = self.state()
-        save_checkpoint(self.folder / BEST_POLICY, {
-            k: state[k] for k in ("config", "specs", "policy", "counters", "best_eval")})
+        save_checkpoint(self.folder / BEST_POLICY, {k: state[k] for k in ("config", "specs", "policy", "counters",
+                                                                           "best_eval")})
         return True
 
-    # ------------------------------------------------------------------ steps
-    def update(self, n: int):
-        """``n`` gradient updates; returns the mean of the loss TensorDict (on device)."""
+    # ------------------------------------------------------------------ the steps of a round
+    def schedule(self) -> float:
+        """Apply the curriculum for the coming round (thinner forests, nearer goals); returns the
+        training forests' obstacle share."""
+        cur, done = self.cfg.curriculum, self.counters["episodes"]
+        fraction = cur.fraction(done)
+        if cur.thins_forests:
+            self.env.set_obstacle_fraction(fraction)
+        if cur.shortens_goals:
+            self.env.set_goal_radius(cur.goal_radius(done, self.cfg.env.task.goal_radius))
+        return fraction
+
+    def collect(self):
+        self.loss.eval()
+        with timeit("collect"):
+            stats = self.collector.collect(self.cfg.collect.episodes_per_round, self.cfg.collect.max_steps_per_round)
+        self.counters["episodes"] += len(stats.episodes)
+        self.counters["env_steps"] += stats.transitions
+        return stats
+
+    def update(self, finished: int):
+        """The round's updates for ``finished`` episodes; the mean loss TensorDict (on device) or None."""
+        oc = self.cfg.optim
+        n = oc.updates_per_episode * finished
+        if oc.max_updates_per_round:
+            n = min(n, oc.max_updates_per_round)
+        if len(self.replay) < max(oc.min_replay, oc.batch_size):
+            n = 0
         self.loss.train()
         acc = None
-        for _ in range(n):
-            losses = self.update_step(self.replay.sample())
-            self.updater.step()
-            acc = losses.detach() if acc is None else acc + losses.detach()
+        with timeit("update", sync=self._cuda):
+            for _ in range(n):
+                losses = self.update_step(self.replay.sample())
+                self.updater.step()
+                acc = losses if acc is None else acc + losses
         self.counters["updates"] += n
         return None if acc is None else acc / n
 
     def evaluate(self) -> dict[str, float]:
+        """Greedy flights on ``train.eval_episodes`` fixed seeded episodes (``EVAL_SEED_OFFSET``)."""
         self.loss.eval()
-        return summarize(greedy_rollout(self.eval_env, self.policy, self.cfg.train.eval_episodes))
+        n = self.eval_env.batch_size[0]
+        flights, wave = [], 0
+        while len(flights) < self.cfg.train.eval_episodes:
+            count = min(n, self.cfg.train.eval_episodes - len(flights))
+            flights += fly_wave(self.eval_env, self.policy, count, seed=self.cfg.seed + EVAL_SEED_OFFSET + wave)
+            wave += 1
+        return summarize([f.stats for f in flights])
 
-    # ------------------------------------------------------------------ loop
-    _stop_requested = False
+    def log_row(self, window: _RowWindow, fraction: float, evaluation: dict | None) -> None:
+        c, times = self.counters, timeit.todict(percall=False)
+        row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}
+        row["train/replay_size"] = float(len(self.replay))
+        row["train/obstacle_fraction"] = fraction
+        row["train/goal_radius"] = self.env.config.task.goal_radius
+        row.update({f"train/{k}": v for k, v in summarize(window.episodes).items()
+                    if k != "episodes" and f"train/{k}" in self.logger.keys})  # the window's count is not the total
+        if window.loss_sum is not None:
+            row.update({f"loss/{k}": float(v) / window.loss_rounds for k, v in window.loss_sum.items()
+                        if f"loss/{k}" in self.logger.keys})
+        row.update({f"reward/{k}": float(v) / max(window.transitions, 1) for k, v in window.reward_sum.items()})
+        collect_s, update_s = times.get("collect", 0.0), times.get("update", 0.0)
+        row.update({"time/collect_s": collect_s, "time/update_s": update_s,
+                    "time/updates_per_s": window.updates / max(update_s, 1e-9),
+                    "time/env_steps_per_s": window.transitions / max(collect_s, 1e-9),
+                    "time/elapsed_s": c["elapsed_s"]})
+        if evaluation is not None:
+            row.update({f"eval/{k}": v for k, v in evaluation.items() if f"eval/{k}" in self.logger.keys})
+        self.logger.log(row, c["rounds"])
+        timeit.erase()
 
+    # ------------------------------------------------------------------ the loop
     @contextlib.contextmanager
     def _graceful_interrupt(self):
         """While running: the first SIGINT asks the loop to stop after this round (with a
@@ -196,97 +283,47 @@ class Trainer:
             signal.signal(signal.SIGINT, previous)
 
     def run(self) -> dict:
+        """Train until ``train.episodes`` episodes have finished (or Ctrl-C); returns the summary."""
+        cfg, c, tc = self.cfg, self.counters, self.cfg.train
         self._stop_requested = False
-        with self._graceful_interrupt():
-            return self._run()
-
-    def _run(self) -> dict:
-        cfg, c = self.cfg, self.counters
-        tc, oc = cfg.train, cfg.optim
-        window: list[dict] = []  # episodes since the last log row
-        recent: list[dict] = []  # last 20 episodes, for the progress bar
-        loss_sum, loss_rounds, reward_sum, reward_n = None, 0, {}, 0
-        t_collect = t_update = 0.0
         bar = tqdm(total=tc.episodes, initial=min(c["episodes"], tc.episodes), unit="ep",
                    disable=not tc.progress, dynamic_ncols=True)
         start = time.perf_counter() - c["elapsed_s"]
-        sync = torch.cuda.synchronize if self.loss.sac.log_alpha.is_cuda else (lambda: None)
-        last_eval = None
-        while c["episodes"] < tc.episodes:
-            self.loss.eval()
-            fraction = cfg.curriculum.fraction(c["episodes"])
-            if fraction < 1.0 or cfg.curriculum.episodes > 0:
-                self.env.set_obstacle_fraction(fraction)
-            t0 = time.perf_counter()
-            stats = self.collector.collect(cfg.collect.episodes_per_round,
-                                           cfg.collect.max_steps_per_round)
-            t1 = time.perf_counter()
-            finished = len(stats.episodes)
-            episodes_before = c["episodes"]
-            c["episodes"] += finished
-            c["env_steps"] += stats.transitions
-            n_updates = oc.updates_per_episode * finished
-            if oc.max_updates_per_round:
-                n_updates = min(n_updates, oc.max_updates_per_round)
-            if len(self.replay) < max(oc.min_replay, oc.batch_size):
-                n_updates = 0
-            losses = self.update(n_updates)
-            sync()
-            t2 = time.perf_counter()
-            t_collect, t_update = t_collect + (t1 - t0), t_update + (t2 - t1)
-            c["rounds"] += 1
-            window += stats.episodes
-            recent = (recent + stats.episodes)[-20:]
-            if losses is not None:
-                loss_sum = losses if loss_sum is None else loss_sum + losses
-                loss_rounds += 1
-            for k, v in stats.reward_terms.items():
-                reward_sum[k] = reward_sum.get(k, 0.0) + v
-            reward_n += stats.transitions
-
-            def crossed(every):
-                return every > 0 and c["episodes"] // every > episodes_before // every
-
-            done = c["episodes"] >= tc.episodes
-            stop = self._stop_requested
-            do_eval = self.eval_env is not None and (crossed(tc.eval_every) or done)
-            do_ckpt = crossed(tc.checkpoint_every) or done or stop
-            if do_eval or do_ckpt or c["rounds"] % tc.log_every == 0:
-                row = {f"train/{k}": float(c[k]) for k in ("episodes", "env_steps", "updates")}
-                row["train/replay_size"] = float(len(self.replay))
-                row["train/obstacle_fraction"] = fraction
-                for k, v in summarize(window).items():
-                    if k != "episodes" and f"train/{k}" in self.logger.keys:
-                        row[f"train/{k}"] = v
-                if loss_sum is not None:
-                    row.update({f"loss/{k}": float(v) / loss_rounds
-                                for k, v in loss_sum.items() if f"loss/{k}" in self.logger.keys})
-                row.update({f"reward/{k}": float(v) / max(reward_n, 1)
-                            for k, v in reward_sum.items() if f"reward/{k}" in self.logger.keys})
+        window, recent, last_eval = _RowWindow(), [], None
+        timeit.erase()
+        with self._graceful_interrupt():
+            while c["episodes"] < tc.episodes:
+                before = c["episodes"]
+                fraction = self.schedule()
+                stats = self.collect()
+                updates_before = c["updates"]
+                losses = self.update(len(stats.episodes))
+                c["rounds"] += 1
+                window.add(stats, losses, c["updates"] - updates_before)
+                recent = (recent + stats.episodes)[-PROGRESS_WINDOW:]
                 c["elapsed_s"] = time.perf_counter() - start
-                row.update({"time/collect_s": t_collect, "time/update_s": t_update,
-                            "time/updates_per_s": (c["updates"] - self._last_updates)
-                            / max(t_update, 1e-9),
-                            "time/env_steps_per_s": reward_n / max(t_collect, 1e-9),
-                            "time/elapsed_s": c["elapsed_s"]})
-                if do_eval:
-                    last_eval = self.evaluate()
-                    self.save_if_best(last_eval)
-                    row.update({f"eval/{k}": v for k, v in last_eval.items()
-                                if f"eval/{k}" in self.logger.keys})
-                self.logger.log(row, c["rounds"])
-                if do_ckpt:
-                    self.checkpoint()
-                self._last_updates = c["updates"]
-                window, loss_sum, loss_rounds, reward_sum, reward_n = [], None, 0, {}, 0
-                t_collect = t_update = 0.0
-            bar.update(min(c["episodes"], tc.episodes) - bar.n)
-            if recent:
-                s = summarize(recent)
-                bar.set_postfix(sr=f"{s['success_rate']:.2f}", ret=f"{s['return']:.1f}",
-                                upd=c["updates"], refresh=False)
-            if stop:
-                break
+
+                def crossed(every):
+                    return every > 0 and c["episodes"] // every > before // every
+
+                done, stop = c["episodes"] >= tc.episodes, self._stop_requested
+                evaluate = tc.eval_episodes > 0 and (crossed(tc.eval_every) or done)
+                checkpoint = crossed(tc.checkpoint_every) or done or stop
+                if evaluate or checkpoint or c["rounds"] % tc.log_every == 0:
+                    if evaluate:
+                        last_eval = self.evaluate()
+                        self.save_if_best(last_eval)
+                    self.log_row(window, fraction, last_eval if evaluate else None)
+                    window = _RowWindow()
+                    if checkpoint:
+                        self.checkpoint()
+                bar.update(min(c["episodes"], tc.episodes) - bar.n)
+                if recent:
+                    s = summarize(recent)
+                    bar.set_postfix(sr=f"{s['success_rate']:.2f}", ret=f"{s['return']:.1f}", upd=c["updates"],
+                                    refresh=False)
+                if stop:
+                    break
         bar.close()
         self.logger.close()
         png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
@@ -294,24 +331,3 @@ class Trainer:
                 "interrupted": c["episodes"] < tc.episodes,
                 "best_eval": {"success_rate": self.best_eval[0], "return": self.best_eval[1]},
                 "learning_curve": str(png)}
-
-    _last_updates = 0
-
-
-def print_summary(summary: dict) -> None:
-    c = summary["counters"]
-    print(f"finished {c['episodes']} episodes, {c['env_steps']} env steps, {c['updates']} "
-          f"updates in {c['elapsed_s']:.0f} s -> {summary['folder']}")
-    if summary.get("eval"):
-        e = summary["eval"]
-        print(f"greedy eval over {int(e['episodes'])} episodes: success {e['success_rate']:.2f}, "
-              f"crash {e['crash_rate']:.2f}, timeout {e['timeout_rate']:.2f}, "
-              f"SPL {e['spl']:.2f}, return {e['return']:.1f}")
-    best = summary.get("best_eval")
-    if best and best["success_rate"] >= 0:
-        print(f"best greedy eval: success {best['success_rate']:.2f}, return "
-              f"{best['return']:.1f} (policy in {summary['folder']}/{BEST_POLICY})")
-    print(f"learning curve: {summary['learning_curve']}")
-    if summary.get("interrupted"):
-        print(f"interrupted: checkpoint written at round {c['rounds']}; continue with "
-              f"--resume {summary['folder']}")

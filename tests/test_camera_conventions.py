@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.noise import GaussianNoise, NoiseConfig
 
 IDENTITY = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
@@ -68,7 +68,7 @@ def test_far_clips_by_depth_not_range():
 
 
 def test_custom_intrinsics_and_out_buffer():
-    cam = DepthCamera(scene_from('<geom type="plane" size="0 0 1"/>'), width=32, height=8, hfov_deg=90.0, near=0.5, far=4.0)
+    cam = DepthCamera(scene_from('<geom type="plane" size="0 0 1"/>'), CameraConfig(width=32, height=8, hfov_deg=90.0, near=0.5, far=4.0))
     assert cam.fx == pytest.approx(16.0) and cam.cy == 4.0
     out = torch.empty(1, 8, 32)
     res = cam.render(torch.tensor([[0.0, 0.0, 0.2]]), PITCH_DOWN, out=out)
@@ -91,7 +91,7 @@ def test_tiled_and_row_major_thread_maps_give_the_same_image():
         images.append(out)
     assert torch.equal(images[0], images[1]) and torch.equal(images[1], cam.render(pos, quat))
     assert (images[0] < cam.far).float().mean() > 0.3
-    odd = DepthCamera(scene, width=37, height=11)  # no tile divides it: row-major
+    odd = DepthCamera(scene, CameraConfig(width=37, height=11))  # no tile divides it: row-major
     assert odd.render(pos, quat).shape == (2, 11, 37)
 
 
@@ -113,22 +113,25 @@ def test_bad_inputs_raise():
     with pytest.raises(ValueError, match="scene on cpu"):
         cam.render(pos.to("meta"), quat)
     with pytest.raises(ValueError, match="hfov"):
-        DepthCamera(cam.scene, hfov_deg=180.0)
+        DepthCamera(cam.scene, CameraConfig(hfov_deg=180.0))
 
 
 def test_noise_is_seeded_and_clipped():
     scene = scene_from('<geom type="plane" size="0 0 1"/>')
-    cam = DepthCamera(scene, noise=NoiseConfig())
+    cam = DepthCamera(scene, CameraConfig(noise=NoiseConfig()))
     pos = torch.tensor([[0.0, 0.0, 5.0]])
     a = cam.render(pos, PITCH_DOWN, generator=torch.Generator().manual_seed(3))
     b = cam.render(pos, PITCH_DOWN, generator=torch.Generator().manual_seed(3))
     assert torch.equal(a, b)
     assert a.var().item() == pytest.approx(0.1, rel=0.05) and a.mean().item() == pytest.approx(5.0, abs=0.01)
-    low = DepthCamera(scene, noise=GaussianNoise(NoiseConfig(variance=4.0))).render(
+    low = DepthCamera(scene, CameraConfig(noise=NoiseConfig(variance=4.0))).render(
         torch.tensor([[0.0, 0.0, 0.3]]), PITCH_DOWN, generator=torch.Generator().manual_seed(0))
     assert low.min() == pytest.approx(0.1) and low.max() <= 15.0
-    assert DepthCamera(scene).noise is None  # off by default
-    off = DepthCamera(scene, noise=NoiseConfig(enabled=False)).render(pos, PITCH_DOWN)
+    # Without a generator the image is clean, whatever the config; a disabled noise adds nothing.
+    clean = DepthCamera(scene).render(pos, PITCH_DOWN)
+    assert torch.allclose(clean, torch.full_like(clean, 5.0), atol=1e-5)
+    off = DepthCamera(scene, CameraConfig(noise=NoiseConfig(enabled=False))).render(
+        pos, PITCH_DOWN, generator=torch.Generator().manual_seed(3))
     assert torch.allclose(off, torch.full_like(off, 5.0), atol=1e-5)
 
 
@@ -144,3 +147,14 @@ def test_noise_options():
         NoiseConfig(dropout=1.5)
     with pytest.raises(ValueError, match="variance"):
         NoiseConfig(variance=-1.0)
+
+
+def test_geom_type_codes_are_mujocos():
+    import mujoco
+
+    from sacfae.envs.geometry import GEOM_NONE, GeomType
+
+    for code in GeomType:
+        if code is not GeomType.NONE:
+            assert int(getattr(mujoco.mjtGeom, f"mjGEOM_{code.name}")) == int(code), code
+    assert GEOM_NONE == GeomType.NONE == -1

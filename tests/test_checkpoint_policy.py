@@ -8,9 +8,9 @@ import pytest
 import torch
 
 from sacfae import checkpoint as ck
-from sacfae.checkpoint import ActingPolicy, CheckpointError, load_checkpoint, load_policy, save_checkpoint
+from sacfae.checkpoint import CheckpointError, EvalPolicy, load_checkpoint, load_policy, save_checkpoint
 from sacfae.config import config_to_dict, make_config
-from sacfae.factories import EnvSpecs, make_agent, make_policy
+from sacfae.builders import EnvSpecs, build_agent, build_policy
 
 SPECS = EnvSpecs((4, 24, 32), 9, (-1.0,) * 4, (1.0,) * 4)
 
@@ -18,7 +18,7 @@ SPECS = EnvSpecs((4, 24, 32), 9, (-1.0,) * 4, (1.0,) * 4)
 def write_policy_checkpoint(folder, seed=0):
     cfg = make_config("smoke")
     torch.manual_seed(seed)
-    agent = make_agent(cfg, SPECS)
+    agent = build_agent(cfg, SPECS)
     state = {"config": config_to_dict(cfg), "specs": SPECS.to_dict(),
              "policy": {"encoder": agent.encoder.state_dict(), "actor": agent.actor.state_dict()}}
     save_checkpoint(folder, state)
@@ -33,7 +33,7 @@ def inputs():
 def test_load_policy_in_a_fresh_process_gives_the_same_action(tmp_path):
     agent = write_policy_checkpoint(tmp_path)
     depth, state = inputs()
-    expected = ActingPolicy(make_policy(agent)).act(depth, state)
+    expected = EvalPolicy(build_policy(agent), make_config("smoke")).act(depth, state)
     torch.save({"depth": depth, "state": state}, tmp_path / "inputs.pt")
     code = (
         "import sys, torch\n"

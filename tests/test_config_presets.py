@@ -13,7 +13,8 @@ def test_paper_preset_is_table_1():
     assert (cfg.optim.lr, cfg.optim.batch_size, cfg.loss.gamma) == (3e-4, 256, 0.95)
     assert (cfg.replay.capacity, cfg.optim.updates_per_episode, cfg.train.episodes) == (25_600, 200, 1200)
     assert (cfg.loss.tau_encoder, cfg.loss.tau_qvalue, cfg.loss.target_update_interval) == (0.025, 0.005, 2)
-    assert (cfg.env.max_steps, cfg.model.feature_dim, cfg.model.encoder) == (400, 384, "fae")
+    assert (cfg.env.task.max_steps, cfg.model.feature_dim, cfg.model.encoder) == (400, 384, "fae")
+    assert (cfg.env.forest.density, cfg.collect.num_envs) == ("medium", 16)
     assert cfg.loss.target_entropy == "auto" and cfg.loss.loss_function == "l2"
 
 
@@ -26,32 +27,41 @@ def test_presets_build_and_round_trip(name, tmp_path):
     assert json.loads((tmp_path / "config.json").read_text())["preset"] == name
 
 
-def test_quick_and_smoke_use_an_empty_field():
-    assert make_config("quick").env.density == "empty"
+def test_quick_and_smoke_use_an_empty_field_laptop_the_medium_forest():
+    assert make_config("quick").env.forest.density == "empty"
     assert make_config("smoke").train.episodes < make_config("quick").train.episodes
+    assert make_config("laptop").env.forest.density == "medium"
 
 
 def test_overrides_dotted_and_nested():
-    cfg = make_config("paper", {"env.num_envs": "3", "optim": {"lr": 1e-3}, "train.tensorboard": "true"})
-    assert (cfg.env.num_envs, cfg.optim.lr, cfg.train.tensorboard) == (3, 1e-3, True)
-    assert make_config("paper").env.num_envs == 16  # presets are not mutated
+    cfg = make_config("paper", {"collect.num_envs": "3", "optim": {"lr": 1e-3}, "train.tensorboard": "true",
+                                "env.camera.width": "64", "env": {"camera": {"height": 48}}})
+    assert (cfg.collect.num_envs, cfg.optim.lr, cfg.train.tensorboard) == (3, 1e-3, True)
+    assert (cfg.env.camera.width, cfg.env.camera.height) == (64, 48)
+    assert make_config("paper").collect.num_envs == 16  # presets are not mutated
 
 
 def test_unknown_key_lists_accepted():
-    with pytest.raises(ConfigError, match="unknown config key 'env.num_env'.*env.num_envs"):
-        make_config("paper", {"env.num_env": 4})
+    with pytest.raises(ConfigError, match="unknown config key 'collect.num_env'.*collect.num_envs"):
+        make_config("paper", {"collect.num_env": 4})
+    with pytest.raises(ConfigError, match="unknown config key 'env.camera.widht'.*env.camera.width"):
+        make_config("paper", {"env.camera.widht": 4})
     with pytest.raises(ConfigError, match="unknown config key"):
         make_config("paper", {"nonsense": 1})
 
 
 @pytest.mark.parametrize("key,value,match", [
     ("model.encoder", "resnet", "accepted: fae, rae, cnn, vit"),
-    ("env.density", "jungle", "accepted: empty, simple, medium, complex"),
+    ("env.forest.density", "jungle", "accepted names: .*empty.*simple.*medium.*complex"),
     ("replay.depth_dtype", "int4", "accepted: uint8"),
     ("device", "tpu", "accepted: auto, cpu"),
-    ("env.num_envs", 0, "must be > 0"),
+    ("device", "cuda:abc", "accepted: auto, cpu, cuda, cuda:<index>"),
+    ("device", "mps", "accepted: auto, cpu"),
+    ("collect.num_envs", 0, "must be an integer >= 1"),
     ("loss.tau_qvalue", 1.5, r"\(0, 1\]"),
-    ("optim.batch_size", "many", "expected a int"),
+    ("loss.gamma", 2, r"loss.gamma=2.0 must lie in \(0, 1\)"),
+    ("train.eval_episodes", -1, "train.eval_episodes|TrainConfig.eval_episodes=-1 must be an integer >= 0"),
+    ("optim.batch_size", "many", "expected an integer"),
     ("loss.target_entropy", "high", "'auto' or a number"),
 ])
 def test_bad_values_rejected(key, value, match):
@@ -60,25 +70,31 @@ def test_bad_values_rejected(key, value, match):
 
 
 def test_unknown_preset():
-    with pytest.raises(ConfigError, match="accepted: paper, quick, laptop, smoke"):
+    with pytest.raises(ConfigError, match="accepted: paper, laptop, quick, smoke"):
         make_config("fast")
 
 
-def test_every_field_has_a_docstring():
-    """Docstrings per field: each dataclass field is followed by a string literal in config.py."""
+def test_every_field_of_the_tree_has_a_docstring():
+    """Docstrings per field: each dataclass field of every section is followed by a string literal."""
     import ast
+    import dataclasses
     import inspect
+    import typing
 
-    import sacfae.config as mod
+    missing = []
 
-    tree = ast.parse(inspect.getsource(mod))
-    documented = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ClassDef):
-            body = node.body
-            for a, b in zip(body, body[1:]):
-                if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
-                    documented.add(a.target.id)
-    leaves = {k.split(".")[-1] for k in accepted_keys()}
-    assert leaves <= documented, leaves - documented
-    assert Config().preset == "paper"
+    def visit(cls, prefix):
+        tree = ast.parse(inspect.getsource(cls))
+        body = tree.body[0].body
+        documented = {a.target.id for a, b in zip(body, body[1:]) if isinstance(a, ast.AnnAssign)
+                      and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)}
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if f.name not in documented:
+                missing.append(prefix + f.name)
+            if dataclasses.is_dataclass(hints[f.name]):
+                visit(hints[f.name], f"{prefix}{f.name}.")
+
+    visit(Config, "")
+    assert not missing, missing
+    assert len(accepted_keys()) > 100 and Config().preset == "paper"

@@ -7,7 +7,8 @@ import torch
 
 from sacfae.envs.dynamics import (
     DroneState,
-    DynamicsParams,
+    DynamicsConfig,
+    command_to_action,
     action_to_command,
     attitude_quat,
     body_to_world,
@@ -22,7 +23,7 @@ def params(**overrides):
                 yaw_rate_max=1.6, tau_xy=0.3, tau_z=0.3, tau_yaw=0.2, max_acc_xy=100.0,
                 max_acc_z=100.0, max_yaw_acc=100.0, latency_steps=0)
     base.update(overrides)
-    return DynamicsParams(**base)
+    return DynamicsConfig(**base)
 
 
 def rest(n=1, yaw=0.0, latency=0):
@@ -124,3 +125,13 @@ def test_bad_parameters_rejected():
         params(vx_range=(1.0, -1.0))
     with pytest.raises(ValueError, match="latency_steps"):
         params(latency_steps=-1)
+
+
+def test_command_to_action_inverts_the_action_map():
+    a = torch.rand(64, 4, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    for k in (1.0, 0.5):
+        p = params(action_scale=k)
+        torch.testing.assert_close(command_to_action(action_to_command(a, p), p), a, atol=1e-6, rtol=0)
+    # Commands beyond the ranges are clamped into [-1, 1].
+    huge = torch.tensor([[10.0, -10.0, 10.0, -10.0]])
+    assert command_to_action(huge, params()).abs().max() == 1.0

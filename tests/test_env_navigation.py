@@ -6,7 +6,8 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from sacfae.envs import ForestNavEnv, NavConfig
+from sacfae.envs import ForestNavEnv
+from sacfae.envs.nav_config import TaskConfig, nav_config
 from sacfae.envs.navigation import EPISODE_KEYS
 from sacfae.envs.rewards import REWARD_TERMS
 
@@ -30,7 +31,7 @@ def step(env, td, action):
 
 @pytest.mark.parametrize("n", [1, 8])
 def test_check_env_specs(n):
-    env = ForestNavEnv(num_envs=n, density="simple", seed=0, max_steps=20)
+    env = ForestNavEnv(num_envs=n, seed=0, task={"max_steps": 20}, forest={"density": "simple"})
     check_env_specs(env, seed=0)
     spec = env.observation_spec
     assert spec["depth"].shape == (n, 4, 120, 160) and spec["state"].shape == (n, 9)
@@ -40,7 +41,7 @@ def test_check_env_specs(n):
 
 
 def test_reset_observation_and_reward_sum():
-    env = ForestNavEnv(num_envs=3, density=0.0, seed=0, preset="oracle", initial_yaw="goal")
+    env = ForestNavEnv(num_envs=3, seed=0, preset="oracle", task={"initial_yaw": "goal"}, forest={"density": 0.0})
     td = env.reset()
     depth, state = td["depth"], td["state"]
     assert depth.dtype == torch.float32 and 0 <= depth.min() and depth.max() <= 1
@@ -58,7 +59,7 @@ def test_reset_observation_and_reward_sum():
 
 
 def test_success_terminates_with_goal_reward():
-    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, preset="oracle")
+    env = ForestNavEnv(num_envs=2, seed=0, preset="oracle", forest={"density": 0.0})
     td = env.reset()
     env._state["goal"][0] = env._state["drone"].pos[0] + torch.tensor([0.5, 0.0, 0.0])
     out = step(env, td, hover(2))
@@ -71,7 +72,7 @@ def test_success_terminates_with_goal_reward():
 
 
 def test_crash_on_obstacle_clearance():
-    env = ForestNavEnv(num_envs=1, density="simple", seed=0, preset="oracle")
+    env = ForestNavEnv(num_envs=1, seed=0, preset="oracle", forest={"density": "simple"})
     td = env.reset()
     scene = env.scene
     trunks = (scene.geom_type[0] == 5).nonzero().squeeze(1)  # mjGEOM_CYLINDER
@@ -84,9 +85,9 @@ def test_crash_on_obstacle_clearance():
 
 
 def test_crash_leaving_flight_volume():
-    env = ForestNavEnv(num_envs=3, density=0.0, seed=0, preset="oracle")
+    env = ForestNavEnv(num_envs=3, seed=0, preset="oracle", forest={"density": 0.0})
     td = env.reset()
-    limit = env.forest_config.half_extent + env.config.boundary_margin
+    limit = env.forest_config.half_extent + env.config.task.boundary_margin
     env._state["drone"].pos[1, 0] = limit - 0.001  # leaves sideways
     env._state["drone"].pos[2, 2] = 4.999 # leaves through the ceiling
     action = hover(3, vx=1.0)
@@ -104,7 +105,7 @@ def test_crash_leaving_flight_volume():
 
 
 def test_timeout_truncates_without_terminating():
-    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, max_steps=3)
+    env = ForestNavEnv(num_envs=2, seed=0, task={"max_steps": 3}, forest={"density": 0.0})
     td = env.reset()
     for i in range(3):
         td = step(env, td, hover(2))
@@ -115,7 +116,7 @@ def test_timeout_truncates_without_terminating():
 
 
 def test_episode_statistics():
-    env = ForestNavEnv(num_envs=1, density=0.0, seed=0, preset="oracle", max_steps=10)
+    env = ForestNavEnv(num_envs=1, seed=0, preset="oracle", task={"max_steps": 10}, forest={"density": 0.0})
     td = env.reset()
     positions = [env._state["drone"].pos.clone()]
     for _ in range(10):
@@ -131,7 +132,7 @@ def test_episode_statistics():
 
 
 def test_depth_timing_new_frame_every_second_step():
-    env = ForestNavEnv(num_envs=1, density=0.0, seed=0, preset="oracle")
+    env = ForestNavEnv(num_envs=1, seed=0, preset="oracle", forest={"density": 0.0})
     td = env.reset()
     stacks = [td["depth"]]
     for _ in range(4):
@@ -146,7 +147,7 @@ def test_depth_timing_new_frame_every_second_step():
 
 
 def test_partial_reset_leaves_other_envs_untouched():
-    env = ForestNavEnv(num_envs=4, density="simple", seed=0)
+    env = ForestNavEnv(num_envs=4, seed=0, forest={"density": "simple"})
     td = env.reset()
     for _ in range(3):
         td = step(env, td, hover(4, vx=0.5))
@@ -167,7 +168,7 @@ def test_partial_reset_leaves_other_envs_untouched():
 
 
 def test_regenerate_forest_on_reset_only_for_reset_envs():
-    env = ForestNavEnv(num_envs=3, density="simple", seed=0, regenerate_forest_on_reset=True)
+    env = ForestNavEnv(num_envs=3, seed=0, task={"regenerate_forest_on_reset": True}, forest={"density": "simple"})
     td = env.reset()
     before = env.scene.geom_pos.clone()
     td["_reset"] = torch.tensor([[False], [True], [False]])
@@ -181,7 +182,7 @@ def test_regenerate_forest_on_reset_only_for_reset_envs():
 
 
 def _rollout(seed, actions):
-    env = ForestNavEnv(num_envs=2, density="simple", seed=seed)
+    env = ForestNavEnv(num_envs=2, seed=seed, forest={"density": "simple"})
     td = env.reset()
     outs = [td["depth"].clone(), td["state"].clone()]
     for a in actions:
@@ -206,7 +207,7 @@ def test_same_seed_same_forest_goals_noise_and_trajectory():
 
 
 def test_bad_actions_rejected_or_clipped():
-    env = ForestNavEnv(num_envs=2, density=0.0, seed=0)
+    env = ForestNavEnv(num_envs=2, seed=0, forest={"density": 0.0})
     td = env.reset()
     bad = hover(2)
     bad[1, 2] = float("nan")
@@ -214,36 +215,44 @@ def test_bad_actions_rejected_or_clipped():
         step(env, td, bad)
     with pytest.raises(ValueError, match=r"outside \[-1, 1\].*clip_actions=True"):
         step(env, td, hover(2, vx=1.5))
-    env = ForestNavEnv(num_envs=2, density=0.0, seed=0, clip_actions=True)
+    env = ForestNavEnv(num_envs=2, seed=0, clip_actions=True, forest={"density": 0.0})
     td = env.reset()
     step(env, td, hover(2, vx=1.5))
     torch.testing.assert_close(env._state["drone"].vel[:, 0], torch.full((2,), min(3.0 * (1 - math.exp(-0.2)), 6.0 * 0.05)))  # acceleration-limited
 
 
 def test_config_keys_and_presets_checked():
-    with pytest.raises(ValueError, match="unknown NavConfig key.*'max_step'.*accepted keys.*max_steps"):
+    with pytest.raises(ValueError, match="unknown config key 'max_step'.*accepted keys.*task.max_steps"):
         ForestNavEnv(num_envs=1, max_step=10)
+    with pytest.raises(ValueError, match="unknown config key 'task.max_step'.*accepted keys.*task.max_steps"):
+        ForestNavEnv(num_envs=1, task={"max_step": 10})
     with pytest.raises(ValueError, match="unknown NavConfig preset 'fast'.*oracle"):
         ForestNavEnv(num_envs=1, preset="fast")
     with pytest.raises(ValueError, match="initial_yaw"):
-        NavConfig(initial_yaw="north")
-    with pytest.raises(ValueError, match=r"render_accel must be one of \('bins', 'bvh'\), got 'grid'"):
-        NavConfig(render_accel="grid")
+        TaskConfig(initial_yaw="north")
+    with pytest.raises(ValueError, match=r"accel must be one of \('bins', 'bvh'\), got 'grid'"):
+        ForestNavEnv(num_envs=1, camera={"accel": "grid"})
     with pytest.raises(ValueError, match="unknown forest density"):
-        ForestNavEnv(num_envs=1, density="dense")
-    with pytest.raises(ValueError, match="unknown ForestConfig key.*'radius'.*accepted.*half_extent"):
+        ForestNavEnv(num_envs=1, forest={"density": "dense"})
+    with pytest.raises(ValueError, match="unknown config key 'forest.radius'.*accepted.*forest.half_extent"):
         ForestNavEnv(num_envs=1, forest={"radius": 3.0})
-    assert NavConfig.from_preset("oracle").depth_noise_variance == 0.0
-    env = ForestNavEnv(num_envs=1, density=0.0, preset="realistic", max_steps=9)
-    assert env.config.latency_steps == 1 and env.config.camera_tilt and env.config.max_steps == 9
+    with pytest.raises(ValueError, match=r"task.max_steps='many' is not accepted; expected an integer"):
+        ForestNavEnv(num_envs=1, task={"max_steps": "many"})
+    assert nav_config("oracle").camera.noise.variance == 0.0
+    env = ForestNavEnv(num_envs=1, preset="realistic", task={"max_steps": 9}, forest={"density": 0.0})
+    assert env.config.dynamics.latency_steps == 1 and env.config.dynamics.camera_tilt and env.config.task.max_steps == 9
+    # A whole config, then overrides on top of it.
+    base = nav_config("paper", {"camera.width": 32, "camera.height": 24})
+    env = ForestNavEnv(1, base, task={"max_steps": 5}, forest={"density": "empty"})
+    assert (env.config.camera.width, env.config.task.max_steps) == (32, 5)
 
 
 def test_start_view_matches_a_fresh_render_after_partial_reset():
-    env = ForestNavEnv(num_envs=2, density="medium", seed=0, preset="oracle")
+    env = ForestNavEnv(num_envs=2, seed=0, preset="oracle", forest={"density": "medium"})
     td = env.reset()
     first = td["depth"].clone()
     pos, quat = env.drone.pos.clone(), env.camera_quat.clone()
-    torch.testing.assert_close(first[:, -1], env.camera.render(pos, quat) / env.config.far)
+    torch.testing.assert_close(first[:, -1], env.camera.render(pos, quat) / env.config.camera.far)
     for _ in range(4):
         td = step(env, td, hover(2, vx=1.0, yaw=0.5))
     td["_reset"] = torch.tensor([[False], [True]])
@@ -269,7 +278,7 @@ def test_user_mujoco_scene_depth_axis_and_crash():
     env = ForestNavEnv(num_envs=2, scene=scene, preset="oracle")
     td = env.reset()
     # The optical axis is body +x: the wall face at x = 3.0 fills the image centre at 3 m depth.
-    centre = td["depth"][:, -1, 59:61, 79:81] * env.config.far
+    centre = td["depth"][:, -1, 59:61, 79:81] * env.config.camera.far
     torch.testing.assert_close(centre, torch.full_like(centre, 3.0), atol=1e-4, rtol=0)
     for _ in range(60):
         td = step(env, td, hover(2, vx=1.0))
@@ -278,13 +287,13 @@ def test_user_mujoco_scene_depth_axis_and_crash():
     assert td["episode", "crash"].squeeze(1).tolist() == [1.0, 1.0]
     assert (env.drone.pos[:, 0] < 3.0 - 0.3 + 0.2).all()
     with pytest.raises(ValueError, match="regenerate_forest_on_reset"):
-        ForestNavEnv(num_envs=2, scene=scene, regenerate_forest_on_reset=True)
+        ForestNavEnv(num_envs=2, scene=scene, task={"regenerate_forest_on_reset": True})
 
 
 @pytest.mark.gpu
 def test_cuda_env_specs_and_same_forests_as_cpu():
-    cpu = ForestNavEnv(num_envs=8, density="medium", seed=5)
-    gpu = ForestNavEnv(num_envs=8, density="medium", seed=5, device="cuda", validate_actions=False)
+    cpu = ForestNavEnv(num_envs=8, seed=5, forest={"density": "medium"})
+    gpu = ForestNavEnv(num_envs=8, seed=5, device="cuda", validate_actions=False, forest={"density": "medium"})
     assert torch.equal(cpu.scene.geom_pos, gpu.scene.geom_pos.cpu())
     check_env_specs(gpu, seed=0)
     td = gpu.reset()
@@ -296,17 +305,17 @@ def test_cuda_env_specs_and_same_forests_as_cpu():
 
 def test_goals_on_circle_clear_of_obstacles():
     # Wild complex forests leave little room at flight height: 1.2 m, with more bearings to try.
-    env = ForestNavEnv(num_envs=8, density="complex", seed=2, goal_min_clearance=1.2, goal_candidates=64)
+    env = ForestNavEnv(num_envs=8, seed=2, task={"goal_min_clearance": 1.2, "goal_candidates": 64}, forest={"density": "complex"})
     env.reset()
     goal = env.goal
     torch.testing.assert_close(goal[:, :2].norm(dim=-1), torch.full((8,), 20.0))
-    torch.testing.assert_close(goal[:, 2], torch.full((8,), env.config.altitude))
+    torch.testing.assert_close(goal[:, 2], torch.full((8,), env.config.task.altitude))
     assert (env.scene.clearance(goal.contiguous()) >= 1.2).all()
 
 
 def test_camera_acceleration_does_not_change_the_episode():
     """render_accel only changes how the camera finds obstacles: same observations, same rewards."""
-    envs = [ForestNavEnv(num_envs=3, density="medium", seed=5, render_accel=a) for a in ("bins", "bvh")]
+    envs = [ForestNavEnv(num_envs=3, seed=5, camera={"accel": a}, forest={"density": "medium"}) for a in ("bins", "bvh")]
     assert [e.camera.accel for e in envs] == ["bins", "bvh"]
     tds = [e.reset() for e in envs]
     gen = torch.Generator().manual_seed(0)

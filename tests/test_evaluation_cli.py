@@ -5,10 +5,10 @@ import json
 import pytest
 import torch
 
-from sacfae.evaluation import main
+from sacfae.cli import evaluate_main as main
 
-TINY_ARGS = ["--env", "width=32", "--env", "height=24", "--env", "max_steps=60", "--env", "goal_radius=6.0",
-             "--env", 'forest={"half_extent": 10.0}', "--threads", "1", "--no-progress"]
+TINY_ARGS = ["--env", "camera.width=32", "--env", "camera.height=24", "--env", "task.max_steps=60",
+             "--env", "task.goal_radius=6.0", "--env", "forest.half_extent=10.0", "--threads", "1", "--no-progress"]
 
 
 @pytest.fixture(autouse=True)
@@ -37,9 +37,13 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
                          "trajectories_simple.png"]
     assert len([n for n in names if n.startswith("videos/")]) == 2
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["config"]["env_config"]["max_steps"] == 60
-    assert metrics["config"]["env_config"]["forest"] == {"half_extent": 10.0}
+    nav = metrics["config"]["nav_config"]
+    assert nav["task"]["max_steps"] == 60 and nav["forest"]["half_extent"] == 10.0
     assert list(metrics["scenes"]) == ["simple", "complex"]
+    # The folder now holds an evaluation: a second one there is refused unless --overwrite.
+    err = _error(capsys, ["--policy", "goal", "--scenes", "simple", "--episodes", "1", "--output", str(out),
+                          *TINY_ARGS])
+    assert "already holds an evaluation" in err and "--overwrite" in err
 
     # --compare rebuilds Table 2 from saved folders without flying.
     assert main(["--compare", str(out), str(out), "--output", str(tmp_path / "cmp")]) == 0
@@ -54,13 +58,13 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     other = tmp_path / "other"
     other.mkdir()
     changed = {**metrics, "config": {**metrics["config"], "seed": 1,
-                                     "nav_config": {**metrics["config"]["nav_config"], "width": 64}}}
+                                     "nav_config": {**nav, "camera": {**nav["camera"], "width": 64}}}}
     (other / "metrics.json").write_text(json.dumps(changed))
     assert main(["--compare", str(out), str(other)]) == 0
     err = capsys.readouterr().err
     assert "different episode sets or settings" in err
-    assert "seed: GoalSeeking=0, GoalSeeking [other]=1" in err and "width: GoalSeeking=32" in err
-    assert "height" not in err
+    assert "seed: GoalSeeking=0, GoalSeeking [other]=1" in err and '"width": 32' in err
+    assert "task:" not in err
     err = _error(capsys, ["--compare", str(tmp_path / "nowhere")])
     assert "no evaluation metrics at" in err
 
@@ -71,7 +75,11 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     (["--policy", "goal", "--episodes", "-5"], "--episodes must be a positive integer, got -5"),
     (["--policy", "goal", "--num-envs", "0"], "--num-envs must be a positive integer"),
     (["--policy", "goal", "--videos", "-1"], "--videos must be >= 0"),
-    (["--policy", "goal", "--env", "max_steps"], "--env expects KEY=VALUE"),
+    (["--policy", "goal", "--env", "max_steps"], "--env 'max_steps': expected KEY=VALUE"),
+    (["--policy", "goal", "--env", "warp_speed=9"], "unknown config key 'warp_speed'; accepted keys: task.altitude"),
+    (["--policy", "goal", "--env", "task.max_steps=many"], "task.max_steps='many' is not accepted; expected an integer"),
+    (["--policy", "goal", "--device", "bogus"], "device 'bogus' is not accepted; accepted: auto, cpu, cuda"),
+    (["--policy", "goal", "--device", "cuda"], "has no CUDA device"),
     (["--policy", "planner"], "invalid choice: 'planner'"),
     (["--scenes", "simple"], "one of the arguments --checkpoint --policy --compare is required"),
 ])
@@ -81,15 +89,15 @@ def test_bad_arguments_exit_with_a_message(capsys, tmp_path, argv, message):
     assert not (tmp_path / "out").exists()
 
 
-def test_unknown_env_key_is_reported(capsys, tmp_path):
-    with pytest.raises(ValueError, match="unknown NavConfig key"):
-        main(["--policy", "goal", "--scenes", "simple", "--episodes", "1", "--env", "warp_speed=9",
-              "--output", str(tmp_path / "out"), "--no-progress"])
+def test_output_that_is_a_file_is_refused(capsys, tmp_path):
+    (tmp_path / "out").write_text("mine")
+    err = _error(capsys, ["--policy", "goal", "--output", str(tmp_path / "out")])
+    assert "is a file" in err and (tmp_path / "out").read_text() == "mine"
 
 
 def test_missing_checkpoint(capsys, tmp_path):
     err = _error(capsys, ["--checkpoint", str(tmp_path / "nowhere"), "--output", str(tmp_path / "out")])
-    assert "checkpoint folder" in err and "does not exist" in err and "nowhere" in err
+    assert "run folder" in err and "does not exist" in err and "nowhere" in err
 
 
 def test_output_inside_the_checkpoint_is_refused(capsys, tmp_path):
@@ -99,7 +107,7 @@ def test_output_inside_the_checkpoint_is_refused(capsys, tmp_path):
     before = sorted(p.name for p in ckpt.rglob("*"))
     for output in (ckpt, ckpt / "eval", ckpt / "a" / ".." / "b"):
         err = _error(capsys, ["--checkpoint", str(ckpt), "--output", str(output)])
-        assert "inside the checkpoint folder" in err and "never writes there" in err
+        assert "inside the run folder" in err and "never writes there" in err
     assert sorted(p.name for p in ckpt.rglob("*")) == before
 
 
@@ -117,14 +125,14 @@ def test_unreadable_checkpoint(capsys, tmp_path):
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     """A real (untrained) checkpoint of tiny networks trained on 32x24 depth, 12-step episodes."""
+    from sacfae.builders import build_agent, build_env, env_specs
     from sacfae.checkpoint import save_checkpoint
     from sacfae.config import config_to_dict, make_config
-    from sacfae.factories import env_specs, make_agent, make_env
 
-    cfg = make_config("smoke", {"env.options": {"width": 32, "height": 24, "goal_radius": 6.0},
+    cfg = make_config("smoke", {"env.camera.width": 32, "env.camera.height": 24, "env.task.goal_radius": 6.0,
                                 "model.hidden": 32})
-    specs = env_specs(make_env(cfg, "cpu", num_envs=1))
-    agent = make_agent(cfg, specs)
+    specs = env_specs(build_env(cfg, "cpu", num_envs=1))
+    agent = build_agent(cfg, specs)
     folder = tmp_path_factory.mktemp("run") / "checkpoint"
     save_checkpoint(folder, {"config": config_to_dict(cfg), "specs": specs.to_dict(),
                              "policy": {"encoder": agent.encoder.state_dict(),
@@ -144,14 +152,14 @@ def test_checkpoint_is_evaluated_in_its_training_env_and_left_untouched(checkpoi
     assert "SAC_FAE [checkpoint] (ours)" in capsys.readouterr().out
     out = checkpoint.parent / "checkpoint_eval_seed0"  # beside the checkpoint, never inside
     metrics = json.loads((out / "metrics.json").read_text())
-    env = metrics["config"]["env_config"]
-    assert (env["width"], env["height"], env["max_steps"]) == (32, 24, 12)
+    env = metrics["config"]["nav_config"]
+    assert (env["camera"]["width"], env["camera"]["height"], env["task"]["max_steps"]) == (32, 24, 12)
     assert metrics["scenes"]["medium"]["SR"]["n"] == 2
     assert _snapshot(checkpoint) == before
 
 
 def test_checkpoint_in_an_incompatible_env(checkpoint, capsys, tmp_path):
     err = _error(capsys, ["--checkpoint", str(checkpoint), "--scenes", "simple", "--episodes", "1",
-                          "--env", "width=64", "--output", str(tmp_path / "out"), "--no-progress"])
+                          "--env", "camera.width=64", "--output", str(tmp_path / "out"), "--no-progress"])
     assert "cannot act on this env's observations (depth (1, 4, 24, 64)" in err
     assert not (tmp_path / "out").exists()

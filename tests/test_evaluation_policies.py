@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded
 
-from sacfae.envs.dynamics import action_to_command
+from sacfae.envs.dynamics import DynamicsConfig, action_to_command
 from sacfae.envs.nav_config import NavConfig
 from sacfae.policies import GoalSeekingPolicy, Policy, RandomPolicy, as_policy, from_callable
 
@@ -43,7 +43,7 @@ def test_random_policy_accepts_a_batched_env_spec():
 
 
 def test_goal_seeking_commands():
-    policy = GoalSeekingPolicy(cruise_speed=2.0)
+    policy = GoalSeekingPolicy(DynamicsConfig(), cruise_speed=2.0)
     ahead, left, behind, above, near = policy.commands(
         _obs([[20.0, 0, 0], [0, 5.0, 0], [-5.0, 0, 0], [20.0, 0, 1.5], [0.5, 0, 0]])["state"])
     assert ahead.tolist() == pytest.approx([2.0, 0.0, 0.0, 0.0])
@@ -55,10 +55,8 @@ def test_goal_seeking_commands():
 
 
 def test_goal_seeking_action_inverts_the_env_action_map():
-    config = NavConfig(action_scale=0.8)
-    params = config.dynamics_params()
-    policy = GoalSeekingPolicy(vx_range=params.vx_range, vy_max=params.vy_max, vz_max=params.vz_max,
-                               yaw_rate_max=params.yaw_rate_max, action_scale=params.action_scale)
+    params = DynamicsConfig(action_scale=0.8)
+    policy = GoalSeekingPolicy(params)
     td = policy(_obs([[20.0, 0, 0], [0.3, 4.0, -0.7], [-5.0, -1.0, 0.2]]))
     action = td["action"]
     assert action.abs().max() <= 1.0
@@ -69,24 +67,24 @@ def test_goal_seeking_action_inverts_the_env_action_map():
 
 def test_goal_seeking_from_env_reads_the_env_config():
     class FakeEnv:
-        config = NavConfig(yaw_rate_max=1.0, vx_range=(-0.3, 2.0))
+        config = NavConfig(dynamics=DynamicsConfig(yaw_rate_max=1.0, vx_range=(-0.3, 2.0)))
 
     policy = GoalSeekingPolicy.from_env(FakeEnv(), cruise_speed=1.5)
     assert policy.yaw_rate_max == 1.0 and (policy.vx_low, policy.vx_high) == (-0.3, 2.0)
     assert policy.cruise_speed == 1.5
-    with pytest.raises(TypeError, match="NavConfig"):
-        GoalSeekingPolicy.from_env(object())
+    with pytest.raises(TypeError, match="DynamicsConfig"):
+        GoalSeekingPolicy("not a config")
     with pytest.raises(ValueError, match="cruise_speed must be a finite number > 0"):
-        GoalSeekingPolicy(cruise_speed=0.0)
+        GoalSeekingPolicy(DynamicsConfig(), cruise_speed=0.0)
     with pytest.raises(ValueError, match="vx_range"):
-        GoalSeekingPolicy(vx_range=(1.0, 1.0))
+        DynamicsConfig(vx_range=(1.0, 1.0))
 
 
-def test_as_policy_wraps_plain_callables():
+def test_plain_functions_are_wrapped_explicitly():
     def fn(depth, state):
         return torch.tanh(state[:, :4]) * depth.mean((1, 2, 3))[:, None]
 
-    wrapped = as_policy(fn)
+    wrapped = from_callable(fn)
     assert isinstance(wrapped, TensorDictModule)
     out = wrapped(_obs([[1.0, 2.0, 3.0]]))
     torch.testing.assert_close(out["action"], torch.tanh(torch.tensor([[1.0, 2.0, 3.0, 0.0]])))
@@ -97,9 +95,8 @@ def test_as_policy_wraps_plain_callables():
         return td.set("action", torch.zeros(td.shape[0], 4))
 
     assert as_policy(td_policy) is td_policy
-    assert isinstance(GoalSeekingPolicy(), Policy)
-    with pytest.raises(TypeError, match="policy must be"):
+    goal = GoalSeekingPolicy(DynamicsConfig())
+    assert isinstance(goal, Policy)
+    with pytest.raises(TypeError, match="policy must be.*from_callable"):
         as_policy(42)
-    with pytest.raises(TypeError, match="3 required positional"):
-        as_policy(lambda a, b, c: a)
-    assert math.isfinite(float(as_policy(GoalSeekingPolicy())(_obs([[1.0, 1.0, 0.0]]))["action"].sum()))
+    assert math.isfinite(float(as_policy(goal)(_obs([[1.0, 1.0, 0.0]]))["action"].sum()))

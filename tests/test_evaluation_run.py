@@ -12,12 +12,14 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, exploration_type
 
-from sacfae.evaluation import EvaluationError, env_policy, evaluate, wave_seed
-from sacfae.policies import GoalSeekingPolicy, RandomPolicy
+from sacfae.evaluation import EvaluationError, evaluate, wave_seed
+from sacfae.policies import GoalSeekingPolicy, PolicyFactory, RandomPolicy, from_callable
+from sacfae.report import write_outputs
 
 # Small images, a 6 m goal circle in a 20 m forest and 70-step episodes: successes and failures
 # both occur, and all evaluations here take a few CPU seconds on one core.
-TINY = dict(width=32, height=24, max_steps=70, goal_radius=6.0, forest={"half_extent": 10.0})
+TINY = {"camera.width": 32, "camera.height": 24, "task.max_steps": 70, "task.goal_radius": 6.0,
+        "forest.half_extent": 10.0}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -30,20 +32,20 @@ def one_thread():
 
 
 def _goal_seeking():
-    return env_policy(lambda env: GoalSeekingPolicy.from_env(env))
+    return PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env)
 
 
 @pytest.fixture(scope="module")
 def goal_result():
-    return evaluate(_goal_seeking(), episodes=3, num_envs=2, env_config=TINY, record_forests=3,
+    return evaluate(_goal_seeking(), episodes=3, num_envs=2, env_overrides=TINY, record_forests=3,
                     record_videos=1, name="GoalSeeking", progress=False)
 
 
 @pytest.fixture(scope="module")
 def random_result():
     # Other scene order and subset: episodes depend on (seed, scene, wave), not on what else runs.
-    return evaluate(env_policy(lambda env: RandomPolicy(env.action_spec, seed=1)), scenes="complex,medium",
-                    episodes=3, num_envs=2, env_config=TINY, record_forests=3, progress=False)
+    return evaluate(PolicyFactory("Random", lambda env: RandomPolicy(env.action_spec, seed=1)), scenes="complex,medium",
+                    episodes=3, num_envs=2, env_overrides=TINY, record_forests=3, progress=False)
 
 
 def test_exact_episode_counts_and_identities(goal_result):
@@ -54,7 +56,7 @@ def test_exact_episode_counts_and_identities(goal_result):
         assert [e.env_seed for e in episodes] == [wave_seed(0, scene, w) for w in (0, 0, 1)]
         for e in episodes:
             assert e.stats["success"] + e.stats["crash"] + e.stats["timeout"] == 1.0
-            assert 1 <= e.stats["length"] <= TINY["max_steps"]
+            assert 1 <= e.stats["length"] <= TINY["task.max_steps"]
             assert e.trajectory.shape == (int(e.stats["length"]) + 1, 3)
             # The trajectory is the flown path: its length is the env's path length.
             flown = np.linalg.norm(np.diff(e.trajectory, axis=0), axis=1).sum()
@@ -89,7 +91,7 @@ def test_two_policies_see_the_same_forests_and_goals(goal_result, random_result)
 
 
 def test_a_second_run_is_identical(goal_result):
-    again = evaluate(_goal_seeking(), scenes=["medium"], episodes=3, num_envs=2, env_config=TINY,
+    again = evaluate(_goal_seeking(), scenes=["medium"], episodes=3, num_envs=2, env_overrides=TINY,
                      record_forests=0, progress=False)
     assert [e.row() for e in again.episodes["medium"]] == [e.row() for e in goal_result.episodes["medium"]]
     assert all(e.forest is None and e.depth is None for e in again.episodes["medium"])
@@ -97,7 +99,7 @@ def test_a_second_run_is_identical(goal_result):
 
 def test_files_written(goal_result, tmp_path):
     out = tmp_path / "out"
-    with open(goal_result.write(out, videos=0, plots=0)["csv"][0]) as f:
+    with open(write_outputs(goal_result, out, videos=0, plots=0)["csv"][0]) as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 9
     assert {"scene", "episode", "env_seed", "outcome", "success", "path_length", "max_speed"} <= set(rows[0])
@@ -106,12 +108,20 @@ def test_files_written(goal_result, tmp_path):
     assert "| GoalSeeking |" in md and "SAC_FAE (paper)" in md and "GoalSeeking (ours)" in md
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["scenes"]["medium"]["SR"]["n"] == 3 and metrics["config"]["num_envs"] == 2
-    assert metrics["config"]["nav_config"]["width"] == 32 and metrics["config"]["nav_config"]["frame_stack"] == 4
+    camera = metrics["config"]["nav_config"]["camera"]
+    assert camera["width"] == 32 and camera["frame_stack"] == 4
     assert list(metrics["config"]["wall_seconds"]) == ["simple", "medium", "complex"]
     # Plots and GIFs (matplotlib is slow to start: one scene only).
     simple = dataclasses.replace(goal_result, episodes={"simple": goal_result.episodes["simple"]},
                                  metrics={"simple": goal_result.metrics["simple"]})
-    written = simple.write(out, videos=1, plots=2)
+    with pytest.raises(FileExistsError, match="already holds an evaluation.*--overwrite"):
+        write_outputs(simple, out, videos=1, plots=2)
+    (out / "videos").mkdir()
+    (out / "videos" / "stale_policy.gif").write_bytes(b"GIF89a")
+    (out / "trajectories_complex.png").write_bytes(b"old")
+    written = write_outputs(simple, out, videos=1, plots=2, replace=True)
+    # Replacing removed every earlier evaluation file: nothing of the previous policy survives.
+    assert not (out / "videos" / "stale_policy.gif").exists() and not (out / "trajectories_complex.png").exists()
     assert [p.name for p in written["plots"]] == ["trajectories_simple.png"]
     image = iio.imread(written["plots"][0])
     assert image.ndim == 3 and image.shape[0] > 100 and image.std() > 0
@@ -122,7 +132,9 @@ def test_files_written(goal_result, tmp_path):
     distinct = 1 + np.any(first.depth[1:] != first.depth[:-1], axis=(1, 2)).sum()
     assert gif.shape[0] == distinct
     assert int(first.stats["length"]) / 2 <= distinct <= int(first.stats["length"]) / 2 + 1
-    np.testing.assert_array_equal(gif[0, ..., 0], first.depth[0])
+    # In colour (the project's depth colour map) with a colour bar: larger than the 32x24 image.
+    assert gif.ndim == 4 and gif.shape[-1] == 3 and gif.shape[1] > 100 and gif.shape[2] > 100
+    assert np.abs(gif[0, ..., 0].astype(int) - gif[0, ..., 2]).mean() > 1  # not grey
 
 
 class _Probe(TensorDictModuleBase):
@@ -146,7 +158,7 @@ class _Probe(TensorDictModuleBase):
 def test_policies_act_deterministically_in_eval_mode():
     probe = _Probe()
     probe.train()
-    result = evaluate(probe, scenes="simple", episodes=1, num_envs=1, env_config={**TINY, "max_steps": 5},
+    result = evaluate(probe, scenes="simple", episodes=1, num_envs=1, env_overrides={**TINY, "task.max_steps": 5},
                       record_forests=0, progress=False)
     assert result.policy == "_Probe" and len(result.episodes["simple"]) == 1
     assert len(probe.seen) == 5
@@ -168,7 +180,7 @@ def test_policies_act_deterministically_in_eval_mode():
 ])
 def test_bad_arguments_raise(kwargs, match):
     with pytest.raises(EvaluationError, match=match):
-        evaluate(GoalSeekingPolicy(), **{"env_config": TINY, "progress": False, **kwargs})
+        evaluate(_goal_seeking(), **{"env_overrides": TINY, "progress": False, **kwargs})
 
 
 @pytest.mark.parametrize("action, match", [
@@ -177,7 +189,7 @@ def test_bad_arguments_raise(kwargs, match):
 ])
 def test_bad_policy_output_raises(action, match):
     with pytest.raises(EvaluationError, match=match):
-        evaluate(_Probe(action), scenes="simple", episodes=1, env_config=TINY, progress=False)
+        evaluate(_Probe(action), scenes="simple", episodes=1, env_overrides=TINY, progress=False)
 
 
 def test_policy_that_cannot_read_the_observation_raises():
@@ -185,11 +197,11 @@ def test_policy_that_cannot_read_the_observation_raises():
         return td
 
     with pytest.raises(EvaluationError, match="did not write 'action'"):
-        evaluate(no_action, scenes="simple", episodes=1, env_config=TINY, progress=False)
+        evaluate(no_action, scenes="simple", episodes=1, env_overrides=TINY, progress=False)
     wrong = torch.nn.Linear(12, 4)  # trained on another state size
 
     def mismatched(depth, state):
         return wrong(state)
 
     with pytest.raises(EvaluationError, match=r"cannot act on this env's observations .*state \(1, 9\)"):
-        evaluate(mismatched, scenes="simple", episodes=1, env_config=TINY, progress=False)
+        evaluate(from_callable(mismatched), scenes="simple", episodes=1, env_overrides=TINY, progress=False)

@@ -62,10 +62,11 @@ def test_straight_path_blocked_by_hand_made_wall():
 def test_blind_flight_success_rate_lies_in_the_calibrated_band(name, low, high):
     """The calibration itself (forests issue): `recipes/evaluate.py --policy goal`, seed 0, 100
     episodes, 10 envs per wave. The camera size and noise do not change this controller's flight."""
-    from sacfae.evaluation import env_policy, evaluate
-    from sacfae.policies import GoalSeekingPolicy
+    from sacfae.evaluation import evaluate
+    from sacfae.policies import GoalSeekingPolicy, PolicyFactory
 
-    result = evaluate(env_policy(lambda env: GoalSeekingPolicy.from_env(env)), scenes=[name], episodes=100,
-                      seed=0, num_envs=10, env_config={"width": 8, "height": 6}, record_forests=0, progress=False)
+    result = evaluate(PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env), scenes=[name], episodes=100,
+                      seed=0, num_envs=10, env_overrides={"camera.width": 8, "camera.height": 6}, record_forests=0,
+                      progress=False)
     sr = result.metrics[name].success_rate.value
     assert low <= sr <= high, sr

@@ -20,7 +20,7 @@ def test_register_is_idempotent_and_cheap():
 
 
 def test_single_env_passes_gymnasium_check_env():
-    env = gym.make(ENV_ID, density="simple", max_steps=50)
+    env = gym.make(ENV_ID, forest={"density": "simple"}, task={"max_steps": 50})
     check_env(env.unwrapped)
     obs, _ = env.reset(seed=3)
     assert obs["depth"].shape == (4, 120, 160) and obs["depth"].dtype == np.float32
@@ -28,13 +28,13 @@ def test_single_env_passes_gymnasium_check_env():
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert set(info["reward_terms"]) == {"progress", "time", "blind", "goal", "crash"}
     assert np.isclose(reward, sum(info["reward_terms"].values()), atol=1e-5)
-    frame = ForestNavGymEnv(render_mode="rgb_array", density=0.0)
+    frame = ForestNavGymEnv(render_mode="rgb_array", forest={"density": 0.0})
     frame.reset(seed=0)
     assert frame.render().shape == (120, 160, 3)
 
 
 def test_self_importing_id_form():
-    env = gym.make("sacfae.envs:" + ENV_ID, density=0.0)
+    env = gym.make("sacfae.envs:" + ENV_ID, forest={"density": 0.0})
     assert isinstance(env.unwrapped, ForestNavGymEnv)
 
 
@@ -45,7 +45,7 @@ def test_importing_the_package_registers_without_heavy_imports():
         "import sys, gymnasium as gym, sacfae.envs\n"
         "assert 'sacfae/ForestNav-v0' in gym.registry\n"
         "assert 'torch' not in sys.modules and 'warp' not in sys.modules, sorted(sys.modules)\n"
-        "env = gym.make('sacfae/ForestNav-v0', density=0.0, max_steps=5)\n"
+        "env = gym.make('sacfae/ForestNav-v0', forest={'density': 0.0}, task={'max_steps': 5})\n"
         "obs, _ = env.reset(seed=0)\n"
         "assert obs['depth'].shape == (4, 120, 160)\n"
     )
@@ -58,7 +58,7 @@ def test_single_env_rejects_num_envs():
 
 
 def test_vector_env_next_step_autoreset():
-    envs = gym.make_vec(ENV_ID, num_envs=3, density=0.0, max_steps=2, preset="oracle")
+    envs = gym.make_vec(ENV_ID, num_envs=3, forest={"density": 0.0}, task={"max_steps": 2}, preset="oracle")
     assert isinstance(envs, ForestNavVectorEnv)
     obs, _ = envs.reset(seed=0)
     assert obs["depth"].shape == (3, 4, 120, 160) and obs["state"].shape == (3, 9)

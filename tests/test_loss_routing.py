@@ -22,7 +22,10 @@ def build(name="fae"):
     decoder = mf.make_decoder_module(name, IN_SHAPE, FEATURES, **({"stages": 2} if name == "fae" else {}))
     actor = make_actor(FEATURES, STATE_DIM, spec, hidden=32, depth=2, measurement_dim=8)
     critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, hidden=32, depth=2, measurement_dim=8)
-    return SACFAELoss(encoder, actor, critic, decoder, action_spec=spec)
+    loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=spec)
+    # SACLoss expects a target updater before its first call (it warns otherwise).
+    loss.updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=2)
+    return loss
 
 
 def batch(b=8):
@@ -90,6 +93,7 @@ def test_actor_loss_would_reach_encoder_without_the_shield():
         critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, hidden=32, depth=2, measurement_dim=8,
                              shield_encoder=shield)
         loss = SACFAELoss(encoder, actor, critic, action_spec=spec)
+        TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=2)
         td = loss.encode(batch())
         loss_actor, _ = loss.sac.actor_loss(td)
         loss_actor.backward()
@@ -133,7 +137,7 @@ def test_soft_update_rates_and_interval():
 
 def test_batchnorm_statistics_follow_the_encoder():
     loss = build("fae")
-    updater = TargetUpdater(loss, interval=1)
+    updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=1)
     loss.encoder(TensorDict({"depth": torch.rand(8, *IN_SHAPE) + 3.0}, [8]))  # shift running mean
     bn_src = {k: b.clone() for k, b in loss.encoder.named_buffers() if b.is_floating_point()}
     bn_tgt = {k: b.clone() for k, b in loss.target_encoder.named_buffers() if b.is_floating_point()}
@@ -154,8 +158,8 @@ def test_optimizer_decoder_weight_decay_only():
 
 def test_one_update_changes_the_policy_and_keeps_targets():
     loss = build("fae")
-    updater = TargetUpdater(loss)
-    opt = make_optimizer(loss)
+    updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=2)
+    opt = make_optimizer(loss, lr=3e-4, decoder_weight_decay=1e-7)
     actor_before = [p.clone() for p in loss.parameter_groups()["actor"]]
     tgt_before = [p.clone() for p in loss.target_encoder.parameters()]
     opt.zero_grad()

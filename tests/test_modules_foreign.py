@@ -7,7 +7,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded
-from torchrl.objectives import SACLoss
+from torchrl.objectives import SACLoss, SoftUpdate
 
 import sacfae.modules as modules
 from sacfae.modules import make_actor, make_critic, make_detach_module, make_encoder_module
@@ -43,6 +43,7 @@ def test_stock_sacloss_forward_with_a_shared_encoder_trains_it_only_through_the_
     actor = make_actor(FEATURES, STATE, Bounded(-1.0, 1.0, shape=(ACTIONS,)), hidden=32, depth=1, measurement_dim=8)
     critic = make_critic(FEATURES, STATE, ACTIONS, hidden=32, depth=1, measurement_dim=8)
     loss = SACLoss(actor, critic, num_qvalue_nets=2)
+    SoftUpdate(loss, tau=0.005)  # a stock pipeline's target updater (SACLoss warns without one)
     td = _batch()
     encoder(td)
     make_detach_module()(td)
@@ -60,15 +61,16 @@ def test_stock_sacloss_forward_with_a_shared_encoder_trains_it_only_through_the_
 
 
 def test_trained_critic_holds_the_trained_q_head():
-    from sacfae.loss import SACFAELoss, make_optimizer, total_loss
+    from sacfae.loss import SACFAELoss, TargetUpdater, make_optimizer, total_loss
 
     torch.manual_seed(0)
     encoder = make_encoder_module("fae", (4, 24, 32), FEATURES)
     actor = make_actor(FEATURES, STATE, Bounded(-1.0, 1.0, shape=(ACTIONS,)), hidden=32, depth=1, measurement_dim=8)
     critic = make_critic(FEATURES, STATE, ACTIONS, hidden=32, depth=1, measurement_dim=8)
     loss = SACFAELoss(encoder, actor, critic, action_spec=actor.spec)
+    TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=2)
     before = {k: v.clone() for k, v in critic.state_dict().items()}
-    opt = make_optimizer(loss)
+    opt = make_optimizer(loss, lr=3e-4, decoder_weight_decay=1e-7)
     total_loss(loss(_batch())).backward()
     opt.step()
     trained = loss.trained_critic(1)

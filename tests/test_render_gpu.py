@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.noise import NoiseConfig
 
 pytestmark = pytest.mark.gpu
@@ -51,7 +51,7 @@ def test_clearance_and_noise_on_cuda():
     gpu = Scene.forest(32, "complex", seed=2, device="cuda")
     pts, _ = poses(32, 3)
     assert torch.allclose(gpu.clearance(pts.cuda()).cpu(), cpu.clearance(pts), atol=1e-4)
-    cam = DepthCamera(gpu, noise=NoiseConfig())
+    cam = DepthCamera(gpu, CameraConfig(noise=NoiseConfig()))
     pos, quat = poses(32)
     a = cam.render(pos.cuda(), quat.cuda(), generator=torch.Generator("cuda").manual_seed(0))
     b = cam.render(pos.cuda(), quat.cuda(), generator=torch.Generator("cuda").manual_seed(0))
@@ -82,7 +82,7 @@ def test_bins_match_bvh_on_cuda_with_tumbling_cameras():
         gpu = Scene.forest(64, density, seed=4, device="cuda")
         pos, quat = tumbling_poses(Scene.forest(64, density, seed=4), 1, inside=8)
         a = DepthCamera(gpu).render(pos.cuda(), quat.cuda())
-        b = DepthCamera(gpu, accel="bvh").render(pos.cuda(), quat.cuda())
+        b = DepthCamera(gpu, CameraConfig(accel="bvh")).render(pos.cuda(), quat.cuda())
         small = DepthCamera(gpu, bin_capacity=2)
         c = small.render(pos.cuda(), quat.cuda())
         assert small.bins.overflow_fraction() > 0.0

@@ -9,13 +9,13 @@ import pytest
 import torch
 import warp as wp
 
-from sacfae.envs import DepthCamera, Scene, render
+from sacfae.envs import CameraConfig, DepthCamera, Scene, render
 
 
 @pytest.mark.parametrize("accel", ["bins", "bvh"])
 def test_captured_launch_replays_new_poses_and_set_geoms(accel):
     scene = Scene.forest(3, "simple", seed=0)
-    cam = DepthCamera(scene, accel=accel)
+    cam = DepthCamera(scene, CameraConfig(accel=accel))
     pos = torch.tensor([[0.0, 0.0, 1.5], [3.0, 1.0, 1.5], [-4.0, 2.0, 1.0]])
     quat = torch.tensor([[1.0, 0.0, 0.0, 0.0]] * 3)
     buf = torch.empty(3, cam.height, cam.width)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.geometry import quat_to_matrix
 
 FAR, NEAR = 15.0, 0.1
@@ -91,7 +91,7 @@ def agreement(ours: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
 def oracle_case():
     model = load(0)
     scene = Scene.from_mujoco(model, num_envs=12)
-    camera = DepthCamera(scene, near=NEAR, far=FAR)
+    camera = DepthCamera(scene, CameraConfig(near=NEAR, far=FAR))
     pos, quat = random_poses(model, 12, seed=1)
     return model, scene, camera, pos, quat
 
@@ -177,7 +177,7 @@ def test_wild_forest_matches_mj_multiray_on_every_part_kind():
     pos, quat = torch.tensor(pos, dtype=torch.float32), torch.tensor(quat, dtype=torch.float32)
     # The env's own path: the generator's tensors (not the MJCF) in a Scene, one forest per camera.
     scene = Scene.from_geoms(**{k: v[None].expand(n, *v.shape).contiguous() for k, v in one.items()})
-    camera = DepthCamera(scene, near=NEAR, far=FAR)
+    camera = DepthCamera(scene, CameraConfig(near=NEAR, far=FAR))
     ours = camera.render(pos, quat).numpy()
     ref = mujoco_depth(model, pos, quat, camera)
     same_hit, close = agreement(ours, ref)

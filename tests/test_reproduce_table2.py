@@ -1,22 +1,17 @@
-"""recipes/reproduce_table2.py on the smoke preset: train -> evaluate -> compare, then the same
-command continues (finished stages kept, a longer budget resumes the runs), and bad flags."""
+"""sacfae.table2 (recipes/reproduce_table2.py) on the smoke preset: train -> evaluate -> compare,
+then the same command continues (finished stages kept, a longer budget resumes the runs), and bad
+flags."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
+import sacfae.table2
 from sacfae.checkpoint import load_checkpoint
-
-RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "reproduce_table2.py"
 
 
 def recipe():
-    spec = importlib.util.spec_from_file_location("reproduce_table2", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return sacfae.table2
 
 
 def test_pipeline_then_continue(tmp_path, capsys):
@@ -30,7 +25,7 @@ def test_pipeline_then_continue(tmp_path, capsys):
     # the controller flew the env the checkpoint is evaluated in (smoke: 32x24 images, short episodes)
     goal = json.loads((out / "eval_goal" / "metrics.json").read_text())["config"]["nav_config"]
     trained = json.loads((out / "cnn_seed0" / "config.json").read_text())["env"]
-    assert goal["width"] == trained["options"]["width"] and goal["max_steps"] == trained["max_steps"]
+    assert goal["camera"] == trained["camera"] and goal["task"]["max_steps"] == trained["task"]["max_steps"]
     assert "different episode sets" not in capsys.readouterr().err
 
     recipe().main(argv)  # same command: everything kept

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from sacfae.envs import DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.screen_bins import ScreenBins
 
 
@@ -34,7 +34,7 @@ def tumbling_poses(scene: Scene, seed: int, inside: int = 0):
 @pytest.mark.parametrize("density", ["simple", "medium", "complex"])
 def test_bins_equal_bvh_on_forests(density):
     scene = Scene.forest(8, density, seed=3)
-    bins, bvh = DepthCamera(scene), DepthCamera(scene, accel="bvh")
+    bins, bvh = DepthCamera(scene), DepthCamera(scene, CameraConfig(accel="bvh"))
     assert bins.accel == "bins" and bvh.bins is None
     for seed in range(2):
         pos, quat = tumbling_poses(scene, seed, inside=3)
@@ -52,7 +52,7 @@ def test_level_camera_at_flight_height():
     pos = torch.cat([(torch.rand(6, 2, generator=gen) * 2 - 1) * 15, torch.full((6, 1), 1.5)], 1)
     yaw = torch.rand(6, generator=gen) * 2 * math.pi
     quat = torch.stack([torch.cos(yaw / 2), 0 * yaw, 0 * yaw, torch.sin(yaw / 2)], 1)
-    assert torch.equal(DepthCamera(scene).render(pos, quat), DepthCamera(scene, accel="bvh").render(pos, quat))
+    assert torch.equal(DepthCamera(scene).render(pos, quat), DepthCamera(scene, CameraConfig(accel="bvh")).render(pos, quat))
 
 
 def test_overflowing_tiles_fall_back_to_the_bvh():
@@ -61,7 +61,7 @@ def test_overflowing_tiles_fall_back_to_the_bvh():
     small = DepthCamera(scene, bin_capacity=2)
     out = small.render(pos, quat)
     assert 0.05 < small.bins.overflow_fraction() < 1.0  # both paths are taken
-    assert torch.equal(out, DepthCamera(scene, accel="bvh").render(pos, quat))
+    assert torch.equal(out, DepthCamera(scene, CameraConfig(accel="bvh")).render(pos, quat))
 
 
 @pytest.mark.parametrize("size,bin_size", [((37, 23), (5, 3)), ((64, 48), (64, 48)), ((20, 10), (1, 1))])
@@ -69,8 +69,8 @@ def test_any_image_and_bin_size(size, bin_size):
     scene = Scene.forest(4, "medium", seed=2)
     pos, quat = tumbling_poses(scene, 7, inside=1)
     w, h = size
-    a = DepthCamera(scene, width=w, height=h, hfov_deg=100.0, bin_size=bin_size).render(pos, quat)
-    b = DepthCamera(scene, width=w, height=h, hfov_deg=100.0, accel="bvh").render(pos, quat)
+    a = DepthCamera(scene, CameraConfig(width=w, height=h, hfov_deg=100.0), bin_size=bin_size).render(pos, quat)
+    b = DepthCamera(scene, CameraConfig(width=w, height=h, hfov_deg=100.0, accel="bvh")).render(pos, quat)
     assert torch.equal(a, b)
 
 
@@ -80,7 +80,7 @@ def test_scene_with_triangles_and_planes():
 
     scene = Scene.from_mujoco(load(2), num_envs=6)
     pos, quat = random_poses(load(2), 6, seed=3)
-    assert torch.equal(DepthCamera(scene).render(pos, quat), DepthCamera(scene, accel="bvh").render(pos, quat))
+    assert torch.equal(DepthCamera(scene).render(pos, quat), DepthCamera(scene, CameraConfig(accel="bvh")).render(pos, quat))
 
 
 def test_tile_rectangle_of_a_sphere_by_hand():
@@ -122,7 +122,7 @@ def test_geoms_behind_or_beyond_far_are_in_no_tile_and_wrapping_ones_in_all():
 def test_bad_settings_are_rejected():
     scene = Scene.forest(1, "simple", seed=0)
     with pytest.raises(ValueError, match="accel must be one of"):
-        DepthCamera(scene, accel="grid")
+        DepthCamera(scene, CameraConfig(accel="grid"))
     with pytest.raises(ValueError, match="bin width must be an int >= 1"):
         DepthCamera(scene, bin_size=(0, 8))
     with pytest.raises(ValueError, match="capacity must be an int >= 1"):

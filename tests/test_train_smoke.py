@@ -1,32 +1,30 @@
-"""End-to-end: the recipe's main() with the ``smoke`` preset into tmp_path (seconds), resume
-after a crash with no lost or duplicated log rows, and the CLI's rejection of bad flags."""
+"""End-to-end: ``sacfae-train`` (sacfae.cli.train_main, what the recipe runs) with the ``smoke``
+preset into tmp_path (seconds), resume after a crash with no lost or duplicated log rows, and
+the CLI's rejection of bad flags."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 import torch
 
 from sacfae.checkpoint import load_checkpoint, load_policy
-from sacfae.cli import parse_train_args, train_main
-from sacfae.logging import read_csv
-
-RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "train_sac_fae.py"
+from sacfae.cli import EXIT_INTERRUPTED, parse_train_args, train_main
+from sacfae.run_log import read_csv
 
 
-def recipe():
-    spec = importlib.util.spec_from_file_location("train_recipe", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def train(argv) -> dict:
+    """Run the console script in-process; returns its summary.json (and checks the exit code)."""
+    code = train_main(argv)
+    folder = argv[argv.index("--output") + 1] if "--output" in argv else argv[argv.index("--resume") + 1]
+    summary = json.loads((__import__("pathlib").Path(folder) / "summary.json").read_text())
+    assert code == (EXIT_INTERRUPTED if summary["interrupted"] else 0)
+    return summary
 
 
 def test_smoke_run_then_resume(tmp_path):
     out = tmp_path / "run"
-    summary = recipe().main(["--preset", "smoke", "--output", str(out), "--device", "cpu",
-                             "--tensorboard"])
-    assert {"config.json", "progress.csv", "checkpoint.pt", "learning_curve.png"} <= {
+    summary = train(["--preset", "smoke", "--output", str(out), "--device", "cpu", "--tensorboard"])
+    assert {"config.json", "progress.csv", "checkpoint.pt", "learning_curve.png", "summary.json"} <= {
         p.name for p in out.iterdir()}
     assert any((out / "tensorboard").glob("events.out.tfevents.*"))
     assert load_policy(out / "best_policy.pt").act(torch.rand(1, 4, 24, 32), torch.randn(1, 9)).shape == (1, 4)
@@ -43,9 +41,8 @@ def test_smoke_run_then_resume(tmp_path):
     # A crash after the checkpoint: a row the checkpoint does not know about is on disk.
     with open(out / "progress.csv", "a") as f:
         f.write(f"{int(counters['rounds']) + 1}" + ",9" * (len(rows[0]) - 1) + "\n")
-    before = load_policy(out)
-    summary2 = train_main(["--resume", str(out), "--episodes", "8"])  # the console script
-    assert summary2 == 0
+    before = load_policy(out / "checkpoint.pt")
+    assert train_main(["--resume", str(out), "--episodes", "8"]) == 0
     rows2 = read_csv(out / "progress.csv")
     assert [r["train/rounds"] for r in rows2] == list(range(1, len(rows2) + 1))  # no dup, no gap
     assert rows2[: len(rows)] == rows  # old rows kept as they were
@@ -54,21 +51,20 @@ def test_smoke_run_then_resume(tmp_path):
     after = load_checkpoint(out)
     assert after["counters"]["rounds"] == rows2[-1]["train/rounds"]
     depth, state = torch.rand(2, 4, 24, 32), torch.randn(2, 9)
-    assert not torch.allclose(before.act(depth, state), load_policy(out).act(depth, state))
-
-
-def test_existing_run_needs_resume(tmp_path):
-    (tmp_path / "checkpoint.pt").write_bytes(b"x")
-    with pytest.raises(SystemExit):
-        parse_train_args(["--preset", "smoke", "--output", str(tmp_path)])
+    assert not torch.allclose(before.act(depth, state), load_policy(out / "checkpoint.pt").act(depth, state))
 
 
 @pytest.mark.parametrize("argv,message", [
     (["--encoder", "resnet"], "invalid choice: 'resnet'"),
-    (["--density", "jungle"], "invalid choice: 'jungle'"),
+    (["--density", "jungle"], "unknown forest density 'jungle'"),
     (["--preset", "fast"], "invalid choice: 'fast'"),
     (["--set", "optim.lrr=1"], "unknown config key 'optim.lrr'"),
+    (["--set", "loss.gamma=2"], "loss.gamma=2.0 must lie in (0, 1)"),
+    (["--set", "train.eval_episodes=-1"], "TrainConfig.eval_episodes=-1 must be an integer >= 0"),
+    (["--set", "optim.lr"], "--set 'optim.lr': expected KEY=VALUE"),
     (["--device", "tpu"], "accepted: auto, cpu"),
+    (["--device", "cuda:abc"], "accepted: auto, cpu, cuda, cuda:<index>"),
+    (["--device", "mps"], "accepted: auto, cpu"),
 ])
 def test_bad_flags_are_rejected_with_accepted_values(argv, message, capsys):
     with pytest.raises(SystemExit):
@@ -83,8 +79,11 @@ def test_resume_refuses_config_changes(tmp_path, capsys):
     with pytest.raises(SystemExit):
         parse_train_args(["--resume", str(tmp_path), "--encoder", "rae"])
     assert "keeps the run's config" in capsys.readouterr().err
-    cfg, folder, resume = parse_train_args(["--resume", str(tmp_path), "--episodes", "9"])
-    assert resume and folder == tmp_path and cfg.train.episodes == 9 and cfg.preset == "smoke"
+    cfg, folder, resume, restart, _ = parse_train_args(["--resume", str(tmp_path), "--episodes", "9"])
+    assert resume and not restart and folder == tmp_path and cfg.train.episodes == 9 and cfg.preset == "smoke"
+    with pytest.raises(SystemExit):
+        parse_train_args(["--resume", str(tmp_path), "--output", str(tmp_path / "other")])
+    assert "continues that folder; drop --output" in capsys.readouterr().err
 
 
 def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys):
@@ -107,8 +106,8 @@ def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys
 
     monkeypatch.setattr(BatchCollector, "collect", collect_then_interrupt)
     out = tmp_path / "run"
-    summary = recipe().main(["--preset", "smoke", "--output", str(out), "--device", "cpu", "--episodes", "12"])
-    assert summary["interrupted"] and summary["counters"]["rounds"] == 2
+    summary = train(["--preset", "smoke", "--output", str(out), "--device", "cpu", "--episodes", "12"])
+    assert summary["interrupted"] and summary["counters"]["rounds"] == 2  # exit code 130 (train() checks)
     printed = capsys.readouterr()
     assert "finishing this round" in printed.out + printed.err
     rows = read_csv(out / "progress.csv")

@@ -1,12 +1,13 @@
 """Build the pieces of a SAC_FAE run from a :class:`~sacfae.config.Config` and the env's specs
-(STYLE #2: specs are the only source of shapes; STYLE #7: the recipe imports these).
+(STYLE #2: specs are the only source of shapes). ``sacfae.train.main`` reads top to bottom:
 
-    env = make_env(cfg, device)
-    agent = make_agent(cfg, env_specs(env), device)      # encoder, decoder, actor, critic
-    loss = make_loss(cfg, agent)                          # SACFAELoss (encoder outside SACLoss)
-    optimizer, updater = make_optimizer(cfg, loss), make_target_updater(cfg, loss)
-    replay = make_replay(cfg, device)
-    policy = make_policy(agent)                           # depth -> latent -> detach -> actor
+    env = build_env(cfg, device)
+    agent = build_agent(cfg, env_specs(env, cfg.model.normalize_state), device)
+    loss = build_loss(cfg, agent)                         # SACFAELoss (encoder outside SACLoss)
+    updater = build_target_updater(cfg, loss)             # before the first loss call (TorchRL)
+    optimizer = build_optimizer(cfg, loss)
+    replay = build_replay(cfg, device)
+    policy = build_policy(agent)                          # depth -> latent -> detach -> actor
 
 :class:`EnvSpecs` is the small, JSON-able summary of the specs that checkpoints store, so that
 ``load_policy`` can rebuild the networks without constructing an environment.
@@ -66,17 +67,12 @@ class Agent:
     specs: EnvSpecs
 
 
-def env_kwargs(cfg: Config) -> dict:
-    """Keyword arguments for ``ForestNavEnv``."""
-    return {"density": cfg.env.density, "max_steps": cfg.env.max_steps, **cfg.env.options}
-
-
-def make_env(cfg: Config, device, num_envs: int | None = None, seed: int | None = None):
-    """The batched ``ForestNavEnv`` of ``cfg`` on ``device``."""
+def build_env(cfg: Config, device, num_envs: int | None = None, seed: int | None = None):
+    """The batched ``ForestNavEnv`` of ``cfg.env`` on ``device`` (``cfg.collect.num_envs`` envs)."""
     from .envs import ForestNavEnv
 
-    return ForestNavEnv(num_envs or cfg.env.num_envs, device=device,
-                        seed=cfg.seed if seed is None else seed, **env_kwargs(cfg))
+    return ForestNavEnv(num_envs or cfg.collect.num_envs, cfg.env, device=device,
+                        seed=cfg.seed if seed is None else seed)
 
 
 def env_specs(env, normalize_state: bool = False) -> EnvSpecs:
@@ -88,7 +84,7 @@ def env_specs(env, normalize_state: bool = False) -> EnvSpecs:
                     tuple(act.space.low.tolist()), tuple(act.space.high.tolist()), scale)
 
 
-def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
+def build_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
     """The paper's networks (SPEC §5) for ``cfg.model.encoder``, built from ``specs``."""
     name, features = cfg.model.encoder, cfg.model.feature_dim
     encoder = module_factories.make_encoder_module(name, specs.depth_shape, features,
@@ -97,7 +93,8 @@ def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
                                                    in_key=LATENT, out_key="reconstruction")
     action_spec = specs.action_spec()
     mlp = {"hidden": cfg.model.hidden, "depth": cfg.model.mlp_depth,
-           "measurement_dim": cfg.model.measurement_dim, "state_scale": specs.state_scale}
+           "measurement_dim": cfg.model.measurement_dim, "state_scale": specs.state_scale,
+           "goal_direction": cfg.model.goal_direction}
     actor = make_actor(features, specs.state_dim, action_spec, latent_key=LATENT_DETACHED,
                        state_key="state", **mlp)
     critic = make_critic(features, specs.state_dim, action_spec.shape[-1], latent_key=LATENT,
@@ -109,7 +106,7 @@ def make_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
     return agent
 
 
-def make_policy(agent_or_encoder, actor=None) -> TensorDictSequential:
+def build_policy(agent_or_encoder, actor=None) -> TensorDictSequential:
     """Acting policy: ``depth -> latent -> latent_detached -> action`` (stochastic by default;
     use ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mean action). Put the
     encoder in ``eval()`` mode to act: BatchNorm then uses its running statistics."""
@@ -121,28 +118,24 @@ def make_policy(agent_or_encoder, actor=None) -> TensorDictSequential:
     return TensorDictSequential(encoder, detach, actor)
 
 
-def make_loss(cfg: Config, agent: Agent) -> loss_lib.SACFAELoss:
+def build_loss(cfg: Config, agent: Agent) -> loss_lib.SACFAELoss:
     lc = cfg.loss
     device = next(agent.actor.parameters()).device
-    return loss_lib.SACFAELoss(
-        agent.encoder, agent.actor, agent.critic, agent.decoder,
-        action_spec=agent.specs.action_spec(device), gamma=lc.gamma,
-        loss_function=lc.loss_function, target_entropy=lc.target_entropy,
-        alpha_init=lc.alpha_init, latent_lambda=lc.latent_lambda,
-        latent_key=LATENT, latent_detached_key=LATENT_DETACHED,
-    )
+    return loss_lib.SACFAELoss(agent.encoder, agent.actor, agent.critic, agent.decoder,
+                               action_spec=agent.specs.action_spec(device), config=lc,
+                               latent_key=LATENT, latent_detached_key=LATENT_DETACHED)
 
 
-def make_optimizer(cfg: Config, loss: loss_lib.SACFAELoss) -> torch.optim.Optimizer:
-    return loss_lib.make_optimizer(loss, cfg.optim.lr, cfg.loss.decoder_weight_decay,
+def build_optimizer(cfg: Config, loss: loss_lib.SACFAELoss) -> torch.optim.Optimizer:
+    return loss_lib.make_optimizer(loss, lr=cfg.optim.lr, decoder_weight_decay=cfg.loss.decoder_weight_decay,
                                    capturable=cfg.train.cudagraphs)
 
 
-def make_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.TargetUpdater:
-    return loss_lib.TargetUpdater(loss, cfg.loss.tau_encoder, cfg.loss.tau_qvalue,
-                                  cfg.loss.target_update_interval)
+def build_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.TargetUpdater:
+    return loss_lib.TargetUpdater(loss, tau_encoder=cfg.loss.tau_encoder, tau_qvalue=cfg.loss.tau_qvalue,
+                                  interval=cfg.loss.target_update_interval)
 
 
-def make_replay(cfg: Config, device):
+def build_replay(cfg: Config, device):
     return replay_lib.make_replay(cfg.replay.capacity, cfg.optim.batch_size, device,
                                   cfg.replay.depth_dtype)

@@ -1,0 +1,152 @@
+"""The one rollout of the project: fly a wave of greedy episodes in a ``ForestNavEnv``.
+
+:func:`fly_wave` re-seeds the env (when given a seed), resets every env, and steps the policy
+(deterministic: the tanh of the mean, no gradients) until the first ``count`` envs have finished
+their episode; envs that finish early idle (no partial resets: those would draw the next forest at
+a time that depends on the policy). It returns one :class:`Flight` per counted env: the env's
+episode statistics (``sacfae.envs.EPISODE_KEYS``), its goal, and what was asked to be recorded
+(path, depth stream, forest). The seeded evaluation (``sacfae.evaluation``), the trainer's
+periodic check and ``recipes/fly.py`` all fly through it; collection for training
+(``sacfae.collect``) samples actions and writes the replay instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from .envs.navigation import EPISODE_KEYS
+
+__all__ = ["Flight", "PolicyError", "fly_wave", "depth_to_uint8"]
+
+
+class PolicyError(ValueError):
+    """A policy whose output the env cannot take (no action, wrong shape, NaN)."""
+
+
+@dataclass
+class Flight:
+    """One finished episode of a wave."""
+
+    slot: int
+    """The env (batch index) that flew it."""
+    stats: dict[str, float]
+    """``EPISODE_KEYS`` -> value, as reported by the env at the episode's end."""
+    goal: np.ndarray
+    """World goal position ``(3,)``."""
+    trajectory: np.ndarray | None = None
+    """World positions ``(T + 1, 3)``, the start included, if recorded."""
+    depth: np.ndarray | None = None
+    """Newest depth frame per control step ``(T, H, W)`` uint8 (:func:`depth_to_uint8`), if recorded."""
+    forest: dict[str, np.ndarray] | None = None
+    """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
+
+    @property
+    def outcome(self) -> str:
+        for name in ("success", "crash", "timeout"):
+            if self.stats[name] >= 0.5:
+                return name
+        return "unknown"
+
+
+def depth_to_uint8(depth: torch.Tensor) -> np.ndarray:
+    """Normalised depth (depth / far in [0, 1]) -> uint8 0..255 (0 = near, 255 = far)."""
+    return (depth.clamp(0, 1) * 255).round().to(torch.uint8).cpu().numpy()
+
+
+def _forest(env, slot: int) -> dict[str, np.ndarray]:
+    scene = env.scene
+    # Copies: the env rewrites its scene tensors in place at the next reset.
+    out = {k: getattr(scene, k)[slot].detach().cpu().numpy().copy()
+           for k in ("geom_type", "geom_pos", "geom_rot", "geom_size")}
+    if scene.triangles is not None and scene.triangles.numel():
+        out["triangles"] = scene.triangles[scene.triangle_env == slot].detach().cpu().numpy().copy()
+    return out
+
+
+def _check_action(td, num_envs: int) -> None:
+    action = td.get("action", None)
+    if action is None:
+        raise PolicyError(f"the policy did not write 'action'; it returned keys {list(td.keys())}")
+    if tuple(action.shape) != (num_envs, 4):
+        raise PolicyError(f"the policy's action has shape {tuple(action.shape)}; the env expects ({num_envs}, 4)")
+    if not torch.isfinite(action).all():
+        raise PolicyError("the policy produced a non-finite action (NaN or inf)")
+
+
+@torch.no_grad()
+def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, trajectories: bool = False,
+             depth_slots: Collection[int] = (), forest_slots: Collection[int] = (),
+             on_done: Callable[[int], None] | None = None) -> list[Flight]:
+    """Fly one wave; returns the flights of slots ``0 .. count - 1`` (module docstring).
+
+    Args:
+        env: a ``ForestNavEnv`` (N envs).
+        policy: a TensorDict policy writing ``"action"`` (put learned ones in ``eval()`` mode).
+        count: the envs whose episodes count, the first ``count`` (default all N).
+        seed: ``env.set_seed(seed)`` before the reset (fixes forests, goals and noise).
+        trajectories: record every counted env's path.
+        depth_slots / forest_slots: slots whose depth stream / forest geometry to record.
+        on_done: called with the number of flights finished at each step that finishes some.
+    """
+    n = env.batch_size[0]
+    count = n if count is None else count
+    if not 1 <= count <= n:
+        raise ValueError(f"count must lie in [1, {n}] (the env's batch), got {count}")
+    if seed is not None:
+        env.set_seed(seed)
+    td = env.reset()
+    limit = env.config.task.max_steps + 1  # every episode ends by its timeout
+    active = torch.zeros(n, dtype=torch.bool, device=env.device)
+    active[:count] = True
+    record_path = trajectories or bool(depth_slots)
+    paths = [[p] for p in env.drone.pos.cpu().numpy().copy()] if record_path else None
+    goals = env.goal.cpu().numpy().copy()
+    forests = {s: _forest(env, s) for s in forest_slots if s < count}
+    frames = {s: [] for s in depth_slots if s < count}
+    finished: dict[int, Flight] = {}
+    steps = 0
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        while active.any():
+            if steps >= limit:
+                raise RuntimeError(f"{int(active.sum())} episodes did not end after {steps} steps; is the env's "
+                                   "timeout (task.max_steps) working?")
+            if steps == 0:
+                try:
+                    td = policy(td)
+                except (RuntimeError, ValueError, KeyError) as exc:  # shapes / keys of another env
+                    raise PolicyError(f"the policy cannot act on this env's observations (depth "
+                                      f"{tuple(td['depth'].shape)}, state {tuple(td['state'].shape)}): {exc}") from exc
+                _check_action(td, n)
+            else:
+                td = policy(td)
+            td = env.step(td)
+            nxt = td.get("next")
+            steps += 1
+            done = (nxt.get("done").reshape(n) & active).cpu()
+            live = torch.nonzero(active.cpu()).flatten().tolist()
+            if record_path:
+                position = env.drone.pos.cpu().numpy()
+                for s in live:
+                    paths[s].append(position[s].copy())
+            if frames:
+                newest = depth_to_uint8(nxt.get("depth")[:, -1])
+                for s in live:
+                    if s in frames:
+                        frames[s].append(newest[s])
+            if done.any():
+                stats = {k: nxt.get(("episode", k)).reshape(n).cpu().numpy() for k in EPISODE_KEYS}
+                for s in torch.nonzero(done).flatten().tolist():
+                    finished[s] = Flight(
+                        slot=s, stats={k: float(v[s]) for k, v in stats.items()}, goal=goals[s],
+                        trajectory=np.stack(paths[s]) if trajectories else None,
+                        depth=np.stack(frames[s]) if s in frames else None, forest=forests.get(s))
+                active &= ~done.to(active.device)
+                if on_done is not None:
+                    on_done(int(done.sum()))
+            td = step_mdp(td)
+    return [finished[s] for s in range(count)]

@@ -1,0 +1,111 @@
+"""One training run (paper Algorithm 1, Table 1), read top to bottom: config -> env -> modules ->
+loss -> replay -> loop -> the closing comparison. ``sacfae-train`` and
+``recipes/train_sac_fae.py`` parse their flags in ``sacfae.cli`` and call :func:`train`.
+
+The run folder gets ``config.json``, ``progress.csv`` (+ ``tensorboard/``), ``checkpoint.pt``,
+``best_policy.pt``, ``learning_curve.png`` and, with ``train.final_episodes``, the seeded closing
+comparison in ``final_evaluation/`` and ``summary.json``; ``sacfae.checkpoint.load_policy(folder)``
+rebuilds the kept policy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+from .builders import (build_agent, build_env, build_loss, build_optimizer, build_policy, build_replay,
+                       build_target_updater, env_specs)
+from .config import Config, resolve_device
+from .run_folder import RunFolder
+from .trainer import BEST_POLICY, EVAL_SEED_OFFSET, Trainer
+
+__all__ = ["train", "final_comparison", "print_summary"]
+
+
+def train(cfg: Config, run: RunFolder) -> dict:
+    """Train ``cfg`` into the locked ``run`` folder (new or resumed); returns the summary."""
+    import torch
+
+    device = resolve_device(cfg)
+    torch.manual_seed(cfg.seed)  # the one global seed; the envs own their generators
+    if cfg.train.threads:
+        torch.set_num_threads(cfg.train.threads)
+
+    # env: N parallel forests for training, a separate batch for the periodic greedy evaluation
+    env = build_env(cfg, device)
+    eval_env = (build_env(cfg, device, num_envs=min(cfg.collect.num_envs, cfg.train.eval_episodes),
+                          seed=cfg.seed + EVAL_SEED_OFFSET) if cfg.train.eval_episodes else None)
+
+    # modules: encoder (+ decoder for FAE/RAE), actor, ONE critic, built from the env's specs
+    agent = build_agent(cfg, env_specs(env, cfg.model.normalize_state), device)
+    policy = build_policy(agent)  # depth -> latent -> detach -> actor
+
+    # loss: SACLoss with the encoder outside it, reconstruction, two-rate target updates
+    loss = build_loss(cfg, agent)
+    updater = build_target_updater(cfg, loss)  # before the first loss call (TorchRL)
+    optimizer = build_optimizer(cfg, loss)
+
+    # replay: on-device, uint8 depth stacks
+    replay = build_replay(cfg, device)
+
+    # loop: collect -> updates per finished episode -> log / evaluate / checkpoint
+    trainer = Trainer(cfg, run, env=env, eval_env=eval_env, agent=agent, loss=loss, optimizer=optimizer,
+                      updater=updater, replay=replay, policy=policy)
+    summary = trainer.run()
+
+    # the kept policy beside the blind controller on fresh seeded episodes
+    if cfg.train.final_episodes and not summary["interrupted"]:
+        summary["final"] = final_comparison(cfg, run.path, device)
+    with open(run.path / "summary.json.tmp", "w") as f:
+        json.dump(summary, f, indent=2, default=str)
+    os.replace(run.path / "summary.json.tmp", run.path / "summary.json")
+    return summary
+
+
+def final_comparison(cfg: Config, folder, device) -> dict:
+    """The kept policy (``best_policy.pt``, else the last) and the blind goal-seeking controller
+    on the same ``train.final_episodes`` seeded episodes of the run's scene (evaluation seed 0:
+    forests never trained on), written to ``final_evaluation/<method>``."""
+    from .checkpoint import load_policy
+    from .evaluation import evaluate
+    from .policies import GoalSeekingPolicy, PolicyFactory
+    from .report import write_outputs
+    from .tables import SCENES
+
+    scene = cfg.env.forest.density
+    if scene not in SCENES:
+        return {"skipped": f"the run trains at density {scene!r}, not one of the scenes {', '.join(SCENES)}"}
+    source = folder / BEST_POLICY if (folder / BEST_POLICY).exists() else folder
+    methods = {"learned": load_policy(source, device=device),
+               "blind": PolicyFactory("GoalSeeking (blind)", GoalSeekingPolicy.from_env)}
+    out = {}
+    for name, policy in methods.items():
+        result = evaluate(policy, scenes=[scene], episodes=cfg.train.final_episodes, seed=0, device=device,
+                          env_config=cfg.env, record_forests=6, record_videos=1,
+                          name="SAC (kept policy)" if name == "learned" else None, progress=cfg.train.progress)
+        write_outputs(result, folder / "final_evaluation" / name, videos=1, plots=6)
+        m = result.metrics[scene]
+        out[name] = {k: {"value": e.value, "low": e.low, "high": e.high} for k, e in m.as_dict().items()}
+    return out
+
+
+def print_summary(summary: dict) -> None:
+    c = summary["counters"]
+    print(f"finished {c['episodes']} episodes, {c['env_steps']} env steps, {c['updates']} updates in "
+          f"{c['elapsed_s']:.0f} s -> {summary['folder']}")
+    best = summary.get("best_eval")
+    if best and best["success_rate"] >= 0:
+        print(f"best periodic greedy evaluation: success {best['success_rate']:.2f}, return {best['return']:.1f} "
+              f"(policy in {summary['folder']}/{BEST_POLICY})")
+    final = summary.get("final")
+    if final and "skipped" not in final:
+        print("closing comparison on the same seeded episodes (forests never trained on), SR [95% interval]:")
+        for name, m in final.items():
+            sr, cr, spl = m["SR"], m["CR"], m["SPL"]
+            print(f"  {name:8s} SR {sr['value']:.2f} [{sr['low']:.2f}, {sr['high']:.2f}]  CR {cr['value']:.2f}  "
+                  f"SPL {spl['value']:.2f}")
+    elif final:
+        print(f"closing comparison skipped: {final['skipped']}")
+    print(f"learning curve: {summary['learning_curve']}")
+    if summary.get("interrupted"):
+        print(f"interrupted: checkpoint written at round {c['rounds']}; continue with --resume {summary['folder']}")
