@@ -159,26 +159,31 @@ class DepthCamera:
                             bins=self.bins)
 
     def _render_graph(self, pos: torch.Tensor, quat: torch.Tensor) -> None:
-        """CUDA path: copy poses into the fixed inputs, replay (or first capture) the graph."""
+        """CUDA path: copy poses into the fixed inputs, replay (or first capture) the graph.
+
+        The graph is torch's (``torch.cuda.CUDAGraph``): every Warp launch of this package runs on
+        torch's current stream (``render.torch_stream``), so torch's capture records them, and a
+        replay is ordered with the torch ops around it without host syncs. (Warp's own
+        ``capture_begin`` on a stream taken from torch fails with "unknown stream", measured on an
+        H100.)"""
         self._pos.copy_(pos)
         self._quat.copy_(quat)
-        stream = wp.stream_from_torch(torch.cuda.current_stream(self.scene.device))
-        with wp.ScopedStream(stream, sync_enter=False):
-            if self._graph is None or self._graph_version != self.scene.version:
-                self._graph = None
-                self._launch_buffers()  # loads the module and warms up outside the capture
-                try:
-                    wp.capture_begin(stream=stream)
-                    try:
-                        self._launch_buffers()
-                    finally:
-                        graph = wp.capture_end(stream=stream)
-                    self._graph, self._graph_version = graph, self.scene.version
-                except Exception as err:  # capture unsupported here (e.g. no mempool): plain launches
-                    warnings.warn(f"CUDA graph capture failed ({err}); using plain launches", stacklevel=3)
-                    self._use_graph = False
-                return
-            wp.capture_launch(self._graph, stream=stream)
+        if self._graph is None or self._graph_version != self.scene.version:
+            self._graph = None
+            self._launch_buffers()  # loads the modules and warms up outside the capture
+            try:
+                graph = torch.cuda.CUDAGraph()
+                with torch.cuda.graph(graph):
+                    self._launch_buffers()
+                self._graph, self._graph_version = graph, self.scene.version
+                graph.replay()  # the capture itself did not run the launches
+            except Exception as err:  # capture unsupported here: plain launches
+                warnings.warn(f"CUDA graph capture failed ({err}); using plain launches", stacklevel=3)
+                self._use_graph = False
+                torch.cuda.synchronize(self.scene.device)
+                self._launch_buffers()
+            return
+        self._graph.replay()
 
     def __repr__(self) -> str:
         return (f"DepthCamera({self.width}x{self.height}, hfov={self.hfov_deg}°, near={self.near}, "

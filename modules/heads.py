@@ -193,6 +193,12 @@ class QNet(nn.Module):
         return self.mlp(torch.cat([latent, self.measurement(state), action], dim=-1))
 
 
+def _tanh_bounds(low: torch.Tensor, high: torch.Tensor) -> dict:
+    if bool((low == low[0]).all()) and bool((high == high[0]).all()):
+        return {"low": float(low[0]), "high": float(high[0])}
+    return {"low": low, "high": high}
+
+
 def make_actor(
     latent_dim: int,
     state_dim: int,
@@ -227,8 +233,10 @@ def make_actor(
         out_keys=[action_key],
         spec=action_spec,
         distribution_class=TanhNormal,
-        # TanhNormal ignores the spec's bounds unless given them (NOTES_LIBRARIES).
-        distribution_kwargs={"low": low, "high": high},
+        # TanhNormal ignores the spec's bounds unless given them. Plain numbers when every
+        # dimension shares its bounds (the env's [-1, 1]^4): bound tensors are not module buffers,
+        # so a CPU tensor would be copied to the GPU in every call (a host sync, and no CUDA graph).
+        distribution_kwargs=_tanh_bounds(low, high),
         return_log_prob=True,
         default_interaction_type=InteractionType.RANDOM,
     )

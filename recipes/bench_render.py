@@ -196,6 +196,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--bvh-constructor", default=None, choices=("sah", "median", "lbvh"),
                         help="Warp BVH builder for (a); default Warp's (CPU sah, CUDA lbvh)")
     parser.add_argument("--mesh-segments", type=int, default=16, help="facets per circle in the mesh baseline")
+    parser.add_argument("--mesh-max-envs", type=int, default=1024,
+                        help="skip the mesh baseline above this many envs (4096 wild forests as triangle meshes "
+                             "exceeded an H100's 80 GB)")
     parser.add_argument("--mujoco-sample", type=int, default=16, help="envs timed with mj_multiRay (first k)")
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--height", type=int, default=120)
@@ -204,6 +207,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                         help="cpu: process CPU time (CPU device only; fair per-core numbers on a shared machine)")
     args = parser.parse_args(argv)
     device = torch.device(args.device)
+    if device.type == "cuda" and device.index is None:  # Warp needs the ordinal
+        device = torch.device("cuda", torch.cuda.current_device())
     clock = time.perf_counter
     if args.timer == "cpu":
         if device.type != "cpu":
@@ -241,7 +246,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 results[method] = timed(lambda: c.render(pos, quat, out=out), args.repeats, wp_device, clock)
                 agree[method] = agreement(out, ref) if ref is not None else 1.0
                 ref = out.clone() if ref is None else ref
-            if "mesh" in methods:
+            if "mesh" in methods and n > args.mesh_max_envs:
+                print(f"{style:>6} {density:>8} {G:>4} {n:>6} {'mesh':>9}  skipped: more envs than --mesh-max-envs")
+            elif "mesh" in methods:
                 meshes = build_meshes(scene, ground_half=half + 100.0, segments=args.mesh_segments)
                 ids = wp.array([m.id for m in meshes], dtype=wp.uint64, device=wp_device)
 

@@ -127,3 +127,13 @@ def test_gradients_reach_every_head_parameter():
     for module in (actor, critic):
         missing = [n for n, p in module.named_parameters() if p.grad is None or not p.grad.any()]
         assert not missing, f"no gradient reached {missing}"
+
+
+def test_actor_bounds_are_plain_numbers_when_shared_so_nothing_is_copied_per_call():
+    """Found on the GPU: TanhNormal's bound tensors are no module buffers, so CPU tensors were
+    copied to the GPU in every actor call (a host sync that also broke CUDA-graph capture)."""
+    shared = make_actor(8, 9, Bounded(-1.0, 1.0, shape=(4,)), hidden=16, depth=1, measurement_dim=8)
+    assert shared.module[1].distribution_kwargs == {"low": -1.0, "high": 1.0}
+    per_dim = make_actor(8, 9, Bounded(torch.tensor([-1.0, 0.0]), torch.tensor([1.0, 2.0]), shape=(2,)),
+                         hidden=16, depth=1, measurement_dim=8)
+    assert isinstance(per_dim.module[1].distribution_kwargs["low"], torch.Tensor)

@@ -86,4 +86,7 @@ def test_bins_match_bvh_on_cuda_with_tumbling_cameras():
         small = DepthCamera(gpu, bin_capacity=2)
         c = small.render(pos.cuda(), quat.cuda())
         assert small.bins.overflow_fraction() > 0.0
-        assert close_fraction(a, b) == 1.0 and close_fraction(c, b) == 1.0
+        # Bins and BVH find the same hits. On CUDA the compiler fuses multiply-adds differently in
+        # the two kernels, so a ray grazing a silhouette may hit in one and miss in the other:
+        # measured on an H100, 1 pixel in 250,000 differed (on CPU the images are identical).
+        assert close_fraction(a, b) >= 0.99999 and close_fraction(c, b) >= 0.99999
