@@ -318,6 +318,9 @@ _SMALL_IMAGE = {"env.camera.width": 32, "env.camera.height": 24}
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "laptop": {
+        # The paper's algorithm (SAC_FAE, actor cut from the encoder, reconstruction loss, replay of
+        # 25,600 transitions, updates per finished episode) at a scale 2 CPU cores train in the
+        # medium forest; BENCHMARKS.md gives each lever's measured effect.
         "env.forest.density": "medium",
         "env.camera.width": 32,
         "env.camera.height": 24,
@@ -331,17 +334,19 @@ PRESETS: dict[str, dict[str, Any]] = {
         "model.measurement_dim": 64,
         "model.normalize_state": True,
         "model.goal_direction": True,
-        "optim.batch_size": 128,
+        "optim.batch_size": 32,
         "optim.updates_per_episode": 100,
         "optim.max_updates_per_round": 800,
         "optim.init_random_steps": 2000,
         "curriculum.start_fraction": 0.0,
-        "curriculum.episodes": 300,
+        "curriculum.start_goal_radius": 6.0,
+        "curriculum.episodes": 250,
         "train.episodes": 800,
         "train.eval_every": 50,
         "train.eval_episodes": 16,
         "train.final_episodes": 100,
         "train.checkpoint_every": 50,
+        "train.threads": 2,
     },
     "quick": {
         **_SMALL_IMAGE,

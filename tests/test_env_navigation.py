@@ -323,3 +323,21 @@ def test_camera_acceleration_does_not_change_the_episode():
         action = torch.rand(3, 4, generator=gen) * 2 - 1
         tds = [step(e, td, action) for e, td in zip(envs, tds)]
         assert torch.equal(tds[0]["depth"], tds[1]["depth"]) and torch.equal(tds[0]["reward"], tds[1]["reward"])
+
+
+def test_actions_of_the_wrong_shape_and_numeric_reset_masks():
+    env = ForestNavEnv(3, forest={"density": 0.0}, camera={"width": 16, "height": 12})
+    td = env.reset()
+    for shape in ((3, 5), (3, 3)):
+        td["action"] = torch.zeros(shape)
+        with pytest.raises(ValueError, match=rf"action of shape \({shape[0]}, {shape[1]}\); expected \(3, 4\)"):
+            env.step(td)
+    td["action"] = torch.zeros(3, 4)
+    env.step(td)
+    for mask in (torch.tensor([[1], [0], [1]]), torch.tensor([[1.0], [0.0], [1.0]])):
+        out = env.reset(td.clone().set("_reset", mask))
+        assert out["depth"].shape == (3, 4, 12, 16)
+    with pytest.raises(ValueError, match="values other than 0 and 1"):
+        env.reset(td.clone().set("_reset", torch.tensor([[2], [0], [1]])))
+    with pytest.raises(ValueError, match=r"'_reset' mask of shape \(3, 2\)"):
+        env.reset(td.clone().set("_reset", torch.ones(3, 2, dtype=torch.bool)))

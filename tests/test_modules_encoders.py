@@ -178,3 +178,13 @@ def test_bad_arguments_raise_with_accepted_values():
     enc = FocusEncoder((4, 64, 96), feature_dim=8)
     with pytest.raises(ValueError, match=r"built for input \(B, 4, 64, 96\), got shape \(2, 4, 12"):
         enc(torch.zeros(2, 4, 120, 160))
+
+
+@pytest.mark.parametrize("dtype, hint", [(torch.uint8, r"float\(\) / 255"), (torch.float64, "float64")])
+def test_encoders_refuse_depth_of_another_dtype(dtype, hint):
+    from sacfae.modules import make_encoder
+
+    for name in ("fae", "rae", "vit"):
+        enc = make_encoder(name, (4, 24, 32), 16)
+        with pytest.raises(ValueError, match=rf"takes torch.float32 depth in \[0, 1\].*{hint}"):
+            enc(torch.zeros(2, 4, 24, 32, dtype=dtype))

@@ -121,3 +121,48 @@ def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys
     rows = read_csv(out / "progress.csv")
     assert [r["train/rounds"] for r in rows] == list(range(1, len(rows) + 1))
     assert rows[-1]["train/episodes"] >= 12
+
+
+def test_resume_of_a_corrupt_checkpoint_is_one_clear_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress"]) == 0
+    (out / "checkpoint.pt").write_bytes(b"truncated")
+    with pytest.raises(SystemExit) as info:
+        train_main(["--resume", str(out)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("sacfae-train: error: --resume:") and "not a readable checkpoint" in err[-1]
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_a_log_row_cut_by_a_kill_and_tensorboard_after_a_resume(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--tensorboard"]) == 0
+    rows = read_csv(out / "progress.csv")
+    with open(out / "progress.csv", "a") as f:
+        f.write("99,1.0,2")  # a kill mid-write: a short last line, no newline
+    assert read_csv(out / "progress.csv") == rows  # skipped, not a crash
+    assert train_main(["--resume", str(out), "--episodes", "8", "--no-progress"]) == 0
+    rows2 = read_csv(out / "progress.csv")
+    assert [r["train/rounds"] for r in rows2] == list(range(1, len(rows2) + 1))
+    # TensorBoard holds each round once: the events after the checkpoint were purged on resume.
+    steps = []
+    for events in sorted((out / "tensorboard").glob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        steps += [e.step for e in acc.Scalars("train/episodes")]
+    assert sorted(set(steps)) == [int(r["train/rounds"]) for r in rows2]
+
+
+def test_a_seeded_run_is_repeated_exactly_on_the_same_machine(tmp_path):
+    """Same seed, config (train.threads fixed) and machine: the same log to the last bit, the
+    clock columns aside. Across machines of another CPU or torch build it is not (BENCHMARKS.md)."""
+    logs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--set",
+                           "train.threads=1"]) == 0
+        logs.append([{k: v for k, v in r.items() if not k.startswith("time/")} for r in read_csv(out / "progress.csv")])
+    assert logs[0] == logs[1]
