@@ -8,6 +8,9 @@ and writes the rest under ``"next"``; reward_terms and episode are declared obse
                                                       first, normalised by normalize_depth
     state                   (N, 9) float32   [goal in body frame (3), body velocity (3),
                                               body acceleration (3)]  (paper §3.2.1)
+    odometry                (N, 4) float32   the drone's own pose: world position (3) and heading (1), for
+                                              map-based planners (sacfae.planners); the learned agent
+                                              does not read it
     action                  (N, 4) in [-1, 1]  (vx, vy, vz, yaw_rate), envs/dynamics.py
     reward                  (N, 1) float32   sum of the named terms below
     ("reward_terms", name)  (N, 1) float32   name in progress, time, blind, goal, crash
@@ -181,6 +184,7 @@ class ForestNavEnv(EnvBase):
                           dtype=torch.float32,
                           device=self.device),
             state=Unbounded(shape=(n, 9), dtype=torch.float32, device=self.device),
+            odometry=Unbounded(shape=(n, 4), dtype=torch.float32, device=self.device),
             reward_terms=Composite({k: scalar() for k in REWARD_TERMS}, shape=(n,), device=self.device),
             episode=Composite({k: scalar() for k in EPISODE_KEYS}, shape=(n,), device=self.device),
             shape=(n,), device=self.device,
@@ -410,7 +414,9 @@ class ForestNavEnv(EnvBase):
         goal_body = dyn.world_to_body(drone.yaw, s["goal"] - drone.pos)
         state = torch.cat([goal_body, dyn.world_to_body(drone.yaw, drone.vel),
                            dyn.world_to_body(drone.yaw, drone.acc)], dim=-1)
-        return TensorDict({"depth": s["stack"], "state": state}, batch_size=[self.num_envs], device=self.device)
+        odometry = torch.cat([drone.pos, drone.yaw[:, None]], dim=-1)
+        return TensorDict({"depth": s["stack"], "state": state, "odometry": odometry}, batch_size=[self.num_envs],
+                          device=self.device)
 
     def _episode_stats(self, success, crash, timeout) -> TensorDict:
         s = self._state

@@ -216,13 +216,17 @@ def build_evaluate_parser() -> argparse.ArgumentParser:
 
 
 def _controllers():
+    from .planners import EGOPlanner, FastPlanner
     from .policies import GoalSeekingPolicy, PolicyFactory, RandomPolicy
 
     return {"goal": PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env),
-            "random": PolicyFactory("Random", lambda env: RandomPolicy(env.action_spec))}
+            "random": PolicyFactory("Random", lambda env: RandomPolicy(env.action_spec)),
+            "ego": PolicyFactory(EGOPlanner.method, EGOPlanner),
+            "fast": PolicyFactory(FastPlanner.method, FastPlanner)}
 
 
-CONTROLLERS = ("goal", "random")
+CONTROLLERS = ("goal", "random", "ego", "fast")
+"""``--policy`` choices: blind goal seeking, random actions, and the map planners (``sacfae.planners``)."""
 
 
 def _inside(path: Path, folder: Path) -> bool:
