@@ -183,7 +183,6 @@ class CollectConfig:
     each episode)."""
     max_steps_per_round: int = 400
     """A round also ends after this many batched steps, whatever finished."""
-
     def __post_init__(self):
         _positive_ints(self, "num_envs", "episodes_per_round", "max_steps_per_round")
 
@@ -346,7 +345,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "train.eval_episodes": 16,
         "train.final_episodes": 100,
         "train.checkpoint_every": 50,
-        "train.threads": 2,
+        "train.threads": 1,
     },
     "quick": {
         **_SMALL_IMAGE,

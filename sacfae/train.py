@@ -83,7 +83,8 @@ def final_comparison(cfg: Config, folder, device) -> dict:
         result = evaluate(policy, scenes=[scene], episodes=cfg.train.final_episodes, seed=0, device=device,
                           env_config=cfg.env, record_forests=6, record_videos=1,
                           name="SAC (kept policy)" if name == "learned" else None, progress=cfg.train.progress)
-        write_outputs(result, folder / "final_evaluation" / name, videos=1, plots=6)
+        # The run owns this folder: a resumed run's comparison replaces the earlier one.
+        write_outputs(result, folder / "final_evaluation" / name, videos=1, plots=6, replace=True)
         m = result.metrics[scene]
         out[name] = {k: {"value": e.value, "low": e.low, "high": e.high} for k, e in m.as_dict().items()}
     return out

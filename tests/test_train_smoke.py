@@ -166,3 +166,15 @@ def test_a_seeded_run_is_repeated_exactly_on_the_same_machine(tmp_path):
                            "train.threads=1"]) == 0
         logs.append([{k: v for k, v in r.items() if not k.startswith("time/")} for r in read_csv(out / "progress.csv")])
     assert logs[0] == logs[1]
+
+
+def test_the_closing_comparison_is_written_and_redone_after_a_resume(tmp_path):
+    out = tmp_path / "run"
+    argv = ["--preset", "smoke", "--output", str(out), "--no-progress", "--density", "simple",
+            "--set", "train.final_episodes=2"]
+    assert train_main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["final"]) == {"learned", "blind"}
+    assert (out / "final_evaluation" / "blind" / "metrics.json").exists()
+    assert train_main(["--resume", str(out), "--episodes", "6", "--no-progress"]) == 0
+    assert json.loads((out / "summary.json").read_text())["counters"]["episodes"] >= 6
