@@ -21,6 +21,7 @@ def test_pipeline_then_continue(tmp_path, capsys):
     table = recipe().main(argv)
     text = table.read_text()
     assert "SAC_CNN [cnn_seed0] (ours)" in text and "GoalSeeking (ours)" in text and "SAC_FAE (paper)" in text
+    assert "EGO-style planner (ours)" in text and "FAST-style planner (ours)" in text  # the map planners' rows
     assert load_checkpoint(out / "cnn_seed0")["counters"]["episodes"] >= 2
     # the controller flew the env the checkpoint is evaluated in (smoke: 32x24 images, short episodes)
     goal = json.loads((out / "eval_goal" / "metrics.json").read_text())["config"]["nav_config"]
