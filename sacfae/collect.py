@@ -76,6 +76,19 @@ class BatchCollector:
     def reset(self) -> None:
         self._td = self.env.reset()
 
+    def schedule(self, obstacle_fraction: float | None = None, goal_radius: float | None = None) -> None:
+        """The curriculum's settings for the coming episodes (``None``: unchanged)."""
+        if obstacle_fraction is not None:
+            self.env.set_obstacle_fraction(obstacle_fraction)
+        if goal_radius is not None:
+            self.env.set_goal_radius(goal_radius)
+
+    def sync_weights(self) -> None:
+        """Nothing to do: the loop acts with the learner's own modules."""
+
+    def close(self) -> None:
+        """Nothing to release."""
+
     @torch.no_grad()
     def collect(self, min_episodes: int, max_steps: int) -> RoundStats:
         """Step until ``min_episodes`` episodes have finished or ``max_steps`` batched steps."""

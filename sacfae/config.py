@@ -161,6 +161,10 @@ class OptimConfig:
                            "min_replay")
 
 
+COLLECT_BACKENDS = ("local", "ray")
+"""``collect.backend`` choices."""
+
+
 @dataclass(frozen=True)
 class ReplayConfig:
     capacity: int = 25_600
@@ -183,8 +187,24 @@ class CollectConfig:
     each episode)."""
     max_steps_per_round: int = 400
     """A round also ends after this many batched steps, whatever finished."""
+    backend: str = "local"
+    """``local``: one process steps the envs (``sacfae.collect``); ``ray``: ``workers`` Ray
+    actors, each with its own batch of ``num_envs`` envs, through TorchRL's ``RayCollector``
+    (``sacfae.collect_ray``; needs ``pip install ray``)."""
+    workers: int = 2
+    """Ray backend: remote collector workers (1 CPU each, plus a GPU with ``worker_device=cuda``)."""
+    steps_per_batch: int = 16
+    """Ray backend: batched env steps each worker returns per batch (the unit a round counts in)."""
+    worker_device: str = "cpu"
+    """Ray backend: where each worker's envs and policy copy run (``cpu`` or ``cuda``: one GPU each)."""
+    ray_address: str | None = None
+    """Ray backend: the cluster to join (``ray.init(address=...)``); ``None`` starts Ray locally."""
+
     def __post_init__(self):
-        _positive_ints(self, "num_envs", "episodes_per_round", "max_steps_per_round")
+        _positive_ints(self, "num_envs", "episodes_per_round", "max_steps_per_round", "workers", "steps_per_batch")
+        _choice(self, "backend", COLLECT_BACKENDS)
+        if self.worker_device != "cpu" and not self.worker_device.startswith("cuda"):
+            raise ConfigError(f"collect.worker_device={self.worker_device!r}; accepted: cpu, cuda")
 
 
 @dataclass(frozen=True)

@@ -131,7 +131,6 @@ class Trainer:
         self.env, self.eval_env, self.agent = env, eval_env, agent
         self.loss, self.optimizer, self.updater = loss, optimizer, updater
         self.replay, self.policy = replay, policy
-        self.collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
         self.counters = {"rounds": 0, "episodes": 0, "env_steps": 0, "updates": 0, "elapsed_s": 0.0}
         self.update_step = make_update_step(loss, optimizer, compile=cfg.train.compile,
                                             cudagraphs=cfg.train.cudagraphs, autocast=cfg.train.autocast)
@@ -140,6 +139,7 @@ class Trainer:
         self._cuda = self.loss.sac.log_alpha.is_cuda
         if run.resumed:
             self._restore()
+        self.collector = self._make_collector()
         self.logger = RunLogger(self.folder, log_keys(), cfg.train.tensorboard,
                                 resume_step=int(self.counters["rounds"]) if run.resumed else None)
         if run.resumed:
@@ -172,8 +172,24 @@ class Trainer:
         torch.set_rng_state(payload["rng"]["torch"].cpu())
         if "cuda" in payload["rng"] and torch.cuda.is_available():
             torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
-        self.collector.total_transitions = int(self.counters["env_steps"])
         self.env.set_seed(self.cfg.seed + RESUME_SEED_STRIDE * int(self.counters["rounds"]))
+
+    def _make_collector(self):
+        """``collect.backend``: the local loop, or Ray workers (re-seeded and with the random
+        warm-up left over, as the local env, on resume)."""
+        cfg, done = self.cfg, int(self.counters["env_steps"])
+        if cfg.collect.backend == "ray":
+            from dataclasses import replace
+
+            from .collect_ray import RayBatchCollector
+
+            seeded = replace(cfg, seed=cfg.seed + RESUME_SEED_STRIDE * int(self.counters["rounds"]))
+            collector = RayBatchCollector(seeded, self.env, self.policy, self.replay,
+                                          max(0, cfg.optim.init_random_steps - done))
+        else:
+            collector = BatchCollector(self.env, self.policy, self.replay, cfg.optim.init_random_steps)
+        collector.total_transitions = done
+        return collector
 
     def checkpoint(self):
         return save_checkpoint(self.folder, self.state())
@@ -196,10 +212,8 @@ class Trainer:
         training forests' obstacle share."""
         cur, done = self.cfg.curriculum, self.counters["episodes"]
         fraction = cur.fraction(done)
-        if cur.thins_forests:
-            self.env.set_obstacle_fraction(fraction)
-        if cur.shortens_goals:
-            self.env.set_goal_radius(cur.goal_radius(done, self.cfg.env.task.goal_radius))
+        self.collector.schedule(fraction if cur.thins_forests else None,
+                                cur.goal_radius(done, self.cfg.env.task.goal_radius) if cur.shortens_goals else None)
         return fraction
 
     def collect(self):
@@ -291,13 +305,15 @@ class Trainer:
         start = time.perf_counter() - c["elapsed_s"]
         window, recent, last_eval = _RowWindow(), [], None
         timeit.erase()
-        with self._graceful_interrupt():
+        with self._graceful_interrupt(), contextlib.closing(self.collector):
             while c["episodes"] < tc.episodes:
                 before = c["episodes"]
                 fraction = self.schedule()
                 stats = self.collect()
                 updates_before = c["updates"]
                 losses = self.update(len(stats.episodes))
+                if c["updates"] > updates_before:
+                    self.collector.sync_weights()
                 c["rounds"] += 1
                 window.add(stats, losses, c["updates"] - updates_before)
                 recent = (recent + stats.episodes)[-PROGRESS_WINDOW:]
