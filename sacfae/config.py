@@ -362,7 +362,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "curriculum.episodes": 250,
         "train.episodes": 800,
         "train.eval_every": 50,
-        "train.eval_episodes": 16,
+        # 64 validation episodes per evaluation: with 16, the kept policy was chosen on noise
+        # (seed 1: 0.62 on 16 episodes, 0.35 on the 100 held-out ones; BENCHMARKS.md).
+        "train.eval_episodes": 64,
         "train.final_episodes": 100,
         "train.checkpoint_every": 50,
         "train.threads": 1,
