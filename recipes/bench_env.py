@@ -38,6 +38,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="depth camera acceleration(s) to time, side by side (NavConfig.camera.accel)")
     p.add_argument("--no-validate", action="store_true",
                    help="validate_actions=False (no per-step host sync for the action check)")
+    p.add_argument("--profile", action="store_true",
+                   help="after timing, profile --steps more steps of the largest size (PyTorch profiler: "
+                        "top ops by self device and host time; cProfile: top Python functions)")
     return p.parse_args(argv)
 
 
@@ -86,10 +89,40 @@ def bench_one(n: int, args, accel: str = "bins", style: str = "wild") -> dict:
             env.camera.render(pos, quat, out=buf)
         sync(dev)
         render_times.append(time.perf_counter() - t0)
+    if args.profile and n == max(args.sizes):
+        profile_steps(env, td, actions[:args.steps].clone(), args.steps, dev)
     t = statistics.median(times)
     return {"N": n, "style": style, "accel": accel, "steps_per_s": n * args.steps / t, "ms_per_step": 1e3 * t / args.steps,
             "reset_share": statistics.median(resets),
             "render_fps": n * args.steps / statistics.median(render_times)}
+
+
+def profile_steps(env, td, actions, steps: int, dev: torch.device) -> None:
+    """Where an env step's time goes: the PyTorch profiler's top ops and cProfile's top functions."""
+    import cProfile
+    import io
+    import pstats
+
+    from torch.profiler import ProfilerActivity, profile
+
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if dev.type == "cuda" else [])
+    host = cProfile.Profile()
+    sync(dev)
+    with profile(activities=activities) as prof:
+        host.enable()
+        for i in range(steps):
+            td["action"] = actions[i]
+            _, td = env.step_and_maybe_reset(td)
+        sync(dev)
+        host.disable()
+    sort = "self_cuda_time_total" if dev.type == "cuda" else "self_cpu_time_total"
+    print(f"--- profile of {steps} steps, N = {env.batch_size[0]}: top ops by {sort}")
+    print(prof.key_averages().table(sort_by=sort, row_limit=15, max_name_column_width=60))
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=10, max_name_column_width=60))
+    text = io.StringIO()
+    pstats.Stats(host, stream=text).sort_stats("cumulative").print_stats(25)
+    print("--- cProfile, cumulative (host)")
+    print(text.getvalue())
 
 
 def main(argv=None) -> None:

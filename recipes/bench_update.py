@@ -26,6 +26,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import argparse
 import json
 import time
+import traceback
 
 import torch  # noqa: E402
 from tensordict import TensorDict
@@ -103,6 +104,7 @@ def main(argv=None) -> dict:
                         help="default 20 on CUDA (>= the CUDA graph's 5 warm-up calls), 2 on CPU")
     parser.add_argument("--variants", default="eager-fp32,eager-bf16",
                         help=f"comma-separated subset of {','.join(VARIANTS)}, or 'all'")
+    parser.add_argument("--traceback", action="store_true", help="print the traceback of a variant that fails")
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     cuda = device.type == "cuda"
@@ -126,6 +128,8 @@ def main(argv=None) -> dict:
             rate = bench(v, args.encoder, device, batch, repeats, warmup)
         except Exception as err:  # report and go on: one broken variant must not hide the rest
             print(f"{v:22s} FAILED: {type(err).__name__}: {str(err)[:300]}", flush=True)
+            if args.traceback:
+                traceback.print_exc()
             results[v] = None
             continue
         results[v] = rate
