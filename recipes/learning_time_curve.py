@@ -1,0 +1,91 @@
+"""How success grows with wall time: the periodic greedy evaluations of several training runs.
+
+For each run folder (its ``progress.csv``, ``config.json`` and, once finished, ``summary.json``):
+the validation success rate of every periodic evaluation (``train.eval_episodes`` seeded medium
+episodes) against the run's wall-clock time, and, where the run finished, its closing comparison
+(the kept policy and the blind goal-seeking controller on the same 100 held-out episodes, with
+their 95 % intervals) drawn at the run's end. Writes ``learning_time_curve.csv`` and
+``learning_time_curve.png`` into ``--output``.
+
+    python recipes/learning_time_curve.py runs/seed0 runs/seed1 runs/seed2 --output docs/
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from sacfae.run_log import read_csv  # noqa: E402
+
+COLUMNS = ("run", "seed", "episodes", "elapsed_s", "eval_success_rate", "eval_episodes")
+
+
+def run_rows(folder: Path) -> tuple[list[dict], dict | None, dict]:
+    """Evaluation rows of one run, its summary (None while unfinished) and its config."""
+    config = json.loads((folder / "config.json").read_text())
+    rows = [{"run": folder.name, "seed": config["seed"], "episodes": int(r["train/episodes"]),
+             "elapsed_s": round(r["time/elapsed_s"], 1), "eval_success_rate": r["eval/success_rate"],
+             "eval_episodes": config["train"]["eval_episodes"]}
+            for r in read_csv(folder / "progress.csv") if "eval/success_rate" in r]
+    summary_path = folder / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
+    return rows, summary, config
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="training run folders")
+    parser.add_argument("--output", type=Path, required=True, help="folder for the CSV and the PNG")
+    args = parser.parse_args(argv)
+    for folder in args.runs:
+        if not (folder / "progress.csv").is_file() or not (folder / "config.json").is_file():
+            parser.error(f"{folder} is not a training run folder (no progress.csv / config.json)")
+    args.output.mkdir(parents=True, exist_ok=True)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    table = []
+    for i, folder in enumerate(args.runs):
+        rows, summary, config = run_rows(folder)
+        table += rows
+        colour = f"C{i}"
+        minutes = [r["elapsed_s"] / 60 for r in rows]
+        ax.plot(minutes, [r["eval_success_rate"] for r in rows], "o-", color=colour, markersize=3, alpha=0.6,
+                label=f"seed {config['seed']}: validation ({config['train']['eval_episodes']} episodes)")
+        final = (summary or {}).get("final") or {}
+        if "learned" in final:
+            end = summary["counters"]["elapsed_s"] / 60
+            for name, marker in (("learned", "D"), ("blind", "x")):
+                sr = final[name]["SR"]
+                ax.errorbar([end], [sr["value"]], yerr=[[sr["value"] - sr["low"]], [sr["high"] - sr["value"]]],
+                            fmt=marker, color=colour, capsize=3, markersize=7,
+                            label=f"seed {config['seed']}: {'kept policy' if name == 'learned' else 'blind'}, "
+                                  f"100 held-out episodes")
+    ax.set_xlabel("wall-clock time of the run (minutes)")
+    ax.set_ylabel("success rate, medium forest")
+    ax.set_ylim(-0.03, 1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title("laptop preset: success rate against wall time")
+    fig.tight_layout()
+    png = args.output / "learning_time_curve.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    path = args.output / "learning_time_curve.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(table)
+    print(f"wrote {path} and {png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""recipes/learning_time_curve.py: validation success against wall time, from run folders."""
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def recipe():
+    spec = importlib.util.spec_from_file_location("learning_time_curve", ROOT / "recipes" / "learning_time_curve.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def fake_run(folder: Path, seed: int, finished: bool) -> None:
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"seed": seed, "train": {"eval_episodes": 64}}))
+    rows = [("train/episodes", "time/elapsed_s", "eval/success_rate"), (4, 10.0, ""), (50, 120.5, 0.25),
+            (54, 130.0, ""), (100, 250.0, 0.5)]
+    with open(folder / "progress.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    if finished:
+        sr = lambda v: {"SR": {"value": v, "low": v - 0.1, "high": v + 0.1}}  # noqa: E731
+        (folder / "summary.json").write_text(json.dumps({"counters": {"elapsed_s": 260.0},
+                                                         "final": {"learned": sr(0.45), "blind": sr(0.13)}}))
+
+
+def test_curve_rows_are_the_evaluations_of_every_run(tmp_path):
+    fake_run(tmp_path / "a", 0, finished=True)
+    fake_run(tmp_path / "b", 1, finished=False)  # a run still training is drawn without its closing markers
+    assert recipe().main([str(tmp_path / "a"), str(tmp_path / "b"), "--output", str(tmp_path / "out")]) == 0
+    with open(tmp_path / "out" / "learning_time_curve.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["run"], r["episodes"], r["eval_success_rate"]) for r in rows] == [
+        ("a", "50", "0.25"), ("a", "100", "0.5"), ("b", "50", "0.25"), ("b", "100", "0.5")]
+    assert (tmp_path / "out" / "learning_time_curve.png").stat().st_size > 10_000
+
+
+def test_a_folder_that_is_no_run_is_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        recipe().main([str(tmp_path), "--output", str(tmp_path / "out")])
+    assert exc.value.code == 2 and "is not a training run folder" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
