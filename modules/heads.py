@@ -193,6 +193,23 @@ class QNet(nn.Module):
         return self.mlp(torch.cat([latent, self.measurement(state), action], dim=-1))
 
 
+class DeviceTanhNormal(TanhNormal):
+    """TorchRL's ``TanhNormal`` whose number bounds become tensors by a fill on ``loc``'s device.
+
+    ``TanhNormal`` turns number bounds into tensors with ``torch.as_tensor(x, device=loc.device)``,
+    a copy from host memory in every actor call; CUDA graph capture refuses it ("Cannot copy
+    between CPU and CUDA tensors during CUDA graph capture", measured on an H100), so an eager
+    update could not be captured. ``loc.new_full`` writes the value on the device instead. The
+    distribution is the same (``tests/test_modules_heads.py``)."""
+
+    def __init__(self, loc, scale, low=-1.0, high=1.0, **kwargs):
+        if not isinstance(low, torch.Tensor):
+            low = loc.new_full((), float(low))
+        if not isinstance(high, torch.Tensor):
+            high = loc.new_full((), float(high))
+        super().__init__(loc, scale, low=low, high=high, **kwargs)
+
+
 def _tanh_bounds(low: torch.Tensor, high: torch.Tensor) -> dict:
     if bool((low == low[0]).all()) and bool((high == high[0]).all()):
         return {"low": float(low[0]), "high": float(high[0])}
@@ -232,7 +249,7 @@ def make_actor(
         in_keys=["loc", "scale"],
         out_keys=[action_key],
         spec=action_spec,
-        distribution_class=TanhNormal,
+        distribution_class=DeviceTanhNormal,
         # TanhNormal ignores the spec's bounds unless given them. Plain numbers when every
         # dimension shares its bounds (the env's [-1, 1]^4): bound tensors are not module buffers,
         # so a CPU tensor would be copied to the GPU in every call (a host sync, and no CUDA graph).
