@@ -1,9 +1,12 @@
-"""Slow: the ``quick`` preset learns to reach the goal in an empty field (run: pytest -m slow).
+"""Slow: the presets learn (run: pytest -m slow). The ``quick`` preset reaches the goal in an
+empty field; the ``laptop`` preset, the main job, crosses the medium forest better than blind flight.
 
-Loose thresholds: at some periodic greedy evaluation at least half the episodes reach the goal,
-and the kept best policy (``best_policy.pt``), reloaded with ``load_policy`` and flown on fresh
-episodes, succeeds in more than 30% of them while a uniformly random policy does not.
-One run on a shared 2-core CPU: ~8 min."""
+quick, loose thresholds: at some periodic greedy evaluation at least half the episodes reach the
+goal, and the kept best policy (``best_policy.pt``), reloaded with ``load_policy`` and flown on
+fresh episodes, succeeds in more than 30% of them while a uniformly random policy does not
+(~8 min on a shared 2-core CPU)."""
+
+import json
 
 import pytest
 import torch
@@ -16,6 +19,9 @@ from sacfae.metrics import summarize
 from sacfae.policies import RandomPolicy
 from sacfae.rollout import fly_wave
 from sacfae.run_log import read_csv
+
+LEARNED_MARGIN = 0.15
+"""SR margin over blind flight on held-out medium episodes that every measured laptop seed reached."""
 
 
 def fly(policy, env, episodes=16, seed=20_000):
@@ -40,3 +46,19 @@ def test_quick_preset_reaches_the_goal_in_an_empty_field(tmp_path):
     print(f"fresh episodes: learned {learned}, random {random}")
     assert learned["success_rate"] > 0.3, (learned, random)
     assert learned["success_rate"] > random["success_rate"] + 0.2, (learned, random)
+
+
+@pytest.mark.slow
+def test_laptop_preset_learns_to_cross_the_medium_forest(tmp_path):
+    """The main job as a user runs it (``python recipes/train_sac_fae.py``, the ``laptop``
+    preset, seed 0): its closing comparison flies the kept policy and the blind goal-seeking
+    controller on the same 100 held-out medium episodes. The learned policy must beat blind flight
+    by a margin every measured seed reached (BENCHMARKS.md, "The main job"), with the two 95 %
+    intervals apart. ~35–55 min on 2 CPU cores."""
+    out = tmp_path / "run"
+    assert train_main(["--output", str(out), "--no-progress", "--seed", "0"]) == 0
+    final = json.loads((out / "summary.json").read_text())["final"]
+    learned, blind = final["learned"]["SR"], final["blind"]["SR"]
+    print(f"held-out medium episodes: learned {learned}, blind {blind}")
+    assert learned["value"] >= blind["value"] + LEARNED_MARGIN, (learned, blind)
+    assert learned["low"] > blind["high"], (learned, blind)
