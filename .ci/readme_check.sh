@@ -26,10 +26,14 @@ step python recipes/fly.py --policy goal --density medium --output "$runs/fly"
 step python recipes/fly.py --policy checkpoint "$runs/laptop" --output "$runs/fly_run"
 step python recipes/evaluate.py --checkpoint "$runs/laptop" --scenes simple,medium,complex --episodes 2 --no-progress
 step python recipes/evaluate.py --policy goal --episodes 2 --output "$runs/eval_goal" --no-progress
+step python recipes/evaluate.py --policy ego --episodes 2 --output "$runs/eval_ego" --no-progress
 step sacfae-evaluate --compare "$runs/laptop_eval_seed0" "$runs/eval_goal"
 step python recipes/reproduce_table2.py --dry-run --output "$runs/table2"
 step python recipes/forest_difficulty.py --episodes 4 --forests 4 --densities 0.05 --output "$runs/difficulty"
 step python recipes/export_policy.py --checkpoint "$runs/laptop" --output "$runs/export" --repeats 5 --warmup 1
+step python recipes/learning_time_curve.py "$runs/laptop" --output "$runs/curve"
+step python recipes/reproduce_table2.py --backend ray --preset smoke --encoders cnn --scenes simple --eval-episodes 2 --episodes 4 --output "$runs/t2_ray"
+step python recipes/train_sac_fae.py --set collect.backend=ray --set collect.workers=2 --episodes 8 --output "$runs/ray_collect" --no-progress
 step sacfae-train --preset smoke --output "$runs/smoke" --no-progress
 # The default test command last: it must pass in exactly this environment (no extras installed).
 cd "$root"
