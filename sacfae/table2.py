@@ -35,6 +35,7 @@ task with its resources, in parallel, retries failures, and reports every stage.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import shlex
 import sys
@@ -108,6 +109,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--cpus-per-stage must be > 0, got {args.cpus_per_stage}")
     if args.address is not None and args.backend != "ray":
         p.error("--address needs --backend ray")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        p.error("--backend ray needs Ray, which is not installed: pip install -e \".[ray]\" (or pip install ray)")
     return args
 
 

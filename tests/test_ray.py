@@ -126,3 +126,21 @@ def test_table2_grid_on_ray_survives_a_killed_stage(tmp_path):
     text = (out / "comparison.md").read_text()
     for row in ("SAC_CNN [cnn_seed0] (ours)", "GoalSeeking (ours)", "EGO-style planner (ours)", "FAST-style planner (ours)"):
         assert row in text
+
+
+def test_ray_backends_without_ray_are_refused_before_anything_is_written(tmp_path, monkeypatch, capsys):
+    """A user without Ray gets one line naming the install, exit code 2, and no run folder."""
+    import importlib.util
+
+    from sacfae.cli import train_main
+    from sacfae.table2 import main as table2_main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    for call, argv in ((train_main, ["--preset", "smoke", "--set", "collect.backend=ray", "--output", str(tmp_path / "run")]),
+                       (table2_main, ["--backend", "ray", "--preset", "smoke", "--output", str(tmp_path / "t2")])):
+        with pytest.raises(SystemExit) as exc:
+            call(argv)
+        assert exc.value.code == 2
+        assert "needs Ray, which is not installed" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
