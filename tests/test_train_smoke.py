@@ -94,6 +94,7 @@ def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys
 
     from sacfae.collect import BatchCollector
 
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN under nohup / a background job
     calls = []
     original = BatchCollector.collect
 
@@ -114,7 +115,7 @@ def test_ctrl_c_finishes_the_round_and_checkpoints(tmp_path, monkeypatch, capsys
     ckpt = load_checkpoint(out)["counters"]
     assert ckpt["rounds"] == rows[-1]["train/rounds"] == 2
     assert ckpt["episodes"] == rows[-1]["train/episodes"] == summary["counters"]["episodes"] < 12
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler restored
 
     monkeypatch.setattr(BatchCollector, "collect", original)
     assert train_main(["--resume", str(out)]) == 0
