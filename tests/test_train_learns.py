@@ -49,6 +49,7 @@ def test_quick_preset_reaches_the_goal_in_an_empty_field(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(5400)  # the whole main job: ~36 min of one core, an hour on shared cores
 def test_laptop_preset_learns_to_cross_the_medium_forest(tmp_path):
     """The main job as a user runs it (``python recipes/train_sac_fae.py``, the ``laptop``
     preset, seed 0): its closing comparison flies the kept policy and the blind goal-seeking
