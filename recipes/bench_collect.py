@@ -70,8 +70,9 @@ def main(argv=None) -> int:
         p.error(f"--workers, --rounds and --steps must be >= 1 (got {args.workers}, {args.rounds}, {args.steps})")
     torch.set_num_threads(args.threads)
     cfg = make_config(args.preset)
-    cfg = replace(cfg, collect=replace(cfg.collect, steps_per_batch=min(cfg.collect.steps_per_batch, args.steps)))
-    steps = args.steps - args.steps % cfg.collect.steps_per_batch or cfg.collect.steps_per_batch
+    batch = min(cfg.collect.steps_per_batch, args.steps)  # a Ray round is whole batches of this many steps
+    cfg = replace(cfg, collect=replace(cfg.collect, steps_per_batch=batch))
+    steps = args.steps // batch * batch
     print(f"preset {args.preset}, {cfg.collect.num_envs} envs per collector, {args.rounds} rounds of {steps} "
           f"batched steps, {os.cpu_count()} CPUs, device {args.device}")
     print("| backend | workers | envs stepped | transitions/s | x local |")

@@ -148,19 +148,19 @@ def parse_train_args(argv: Sequence[str] | None = None):
                 Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.forest.density}-s{cfg.seed}-"
                                f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
         check_device(cfg.device)
-        check_backend(cfg.collect.backend)
+        if cfg.collect.backend == "ray":
+            check_ray_installed("collect.backend='ray'")
     except (ConfigError, ValueError, OSError) as err:
         parser.error(str(err))
     return cfg, folder, args.resume is not None, args.restart, args.verbose
 
 
-def check_backend(backend: str) -> None:
-    """``collect.backend='ray'`` needs Ray importable: say so before a run folder is made."""
+def check_ray_installed(option: str) -> None:
+    """``option`` (a Ray backend) needs Ray importable: say so before anything is written."""
     import importlib.util
 
-    if backend == "ray" and importlib.util.find_spec("ray") is None:
-        raise ConfigError("collect.backend='ray' needs Ray, which is not installed: pip install -e \".[ray]\" "
-                          "(or pip install ray); collect.backend='local' needs nothing more")
+    if importlib.util.find_spec("ray") is None:
+        raise ConfigError(f"{option} needs Ray, which is not installed: pip install -e \".[ray]\" (or pip install ray)")
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:

@@ -35,7 +35,6 @@ task with its resources, in parallel, retries failures, and reports every stage.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import shlex
 import sys
@@ -44,8 +43,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .checkpoint import CheckpointError, load_checkpoint
-from .cli import EXIT_INTERRUPTED, evaluate_main, train_main
-from .config import PRESETS
+from .cli import EXIT_INTERRUPTED, check_ray_installed, evaluate_main, train_main
+from .config import PRESETS, ConfigError
 from .modules.factories import ENCODERS
 from .tables import SCENES
 
@@ -109,8 +108,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--cpus-per-stage must be > 0, got {args.cpus_per_stage}")
     if args.address is not None and args.backend != "ray":
         p.error("--address needs --backend ray")
-    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
-        p.error("--backend ray needs Ray, which is not installed: pip install -e \".[ray]\" (or pip install ray)")
+    if args.backend == "ray":
+        try:
+            check_ray_installed("--backend ray")
+        except ConfigError as err:
+            p.error(str(err))
     return args
 
 
