@@ -60,7 +60,7 @@ def run_on_ray(plan: list[Stage], args) -> list:
             else:
                 print(f"{label} {stage.kind} {stage.folder}: FAILED after {args.retries} retries: {cause}", flush=True)
             failed.append(stage.folder)
-        except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayError) as err:
+        except ray.exceptions.RayError as err:  # a worker or node lost (WorkerCrashedError and kin)
             print(f"{label} {stage.kind} {stage.folder}: FAILED (worker lost): {err}", flush=True)
             failed.append(stage.folder)
     return failed
