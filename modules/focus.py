@@ -30,10 +30,13 @@ def focus(x: torch.Tensor) -> torch.Tensor:
             f"focus needs even height and width, got H={h}, W={w} (shape {tuple(x.shape)}); "
             "crop or pad the input, or use fewer focus stages"
         )
-    # The literal YOLOv5 slicing: the reference order that the inverse and the tests rely on.
-    return torch.cat(
-        [x[..., ::2, ::2], x[..., 1::2, ::2], x[..., ::2, 1::2], x[..., 1::2, 1::2]], dim=-3
-    )
+    # YOLOv5's slicing, cat([x[..., ::2, ::2], x[..., 1::2, ::2], x[..., ::2, 1::2],
+    # x[..., 1::2, 1::2]]), written as one view and one copy (out[s, r, c, i, j] =
+    # x[c, 2i + r, 2j + s], channel block k = r + 2s): the same values bit for bit
+    # (tests/test_modules_focus.py checks it against the slicing), 1 op instead of 9.
+    *lead, c, _, _ = x.shape
+    z = x.reshape(-1, c, h // 2, 2, w // 2, 2).permute(0, 5, 3, 1, 2, 4)
+    return z.reshape(*lead, 4 * c, h // 2, w // 2)
 
 
 def inverse_focus(y: torch.Tensor) -> torch.Tensor:

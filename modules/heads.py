@@ -33,27 +33,25 @@ Its deterministic action (``ExplorationType.DETERMINISTIC``) is ``mid + half_ran
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+
+import math
 
 import torch
+import torch.nn.functional as F
 from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules.distributions.utils import safetanh_noeps
 
+from .compat import carries_grad
 from .measurement import MeasurementEncoder
 
-__all__ = ["ActorNet", "QNet", "make_actor", "make_critic", "action_bounds"]
+__all__ = ["ActorNet", "QNet", "make_actor", "make_critic", "action_bounds", "tanh_normal_rsample"]
 
-
-def _carries_grad(t: torch.Tensor) -> bool:
-    """``t.requires_grad``, looking through vmap's batching wrappers (SACLoss vmaps its Q heads
-    over their stacked parameters, and a batched wrapper reports ``requires_grad=False``)."""
-    from torch._C import _functorch
-
-    while _functorch.is_batchedtensor(t):
-        t = _functorch.get_unwrapped(t)
-    return t.requires_grad
+_LOG2 = math.log(2.0)
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
 def _positive_int(name, v, who):
@@ -188,9 +186,64 @@ class QNet(nn.Module):
     ) -> torch.Tensor:
         # The weight as bound now: SACLoss swaps the parameters in functionally (tensordict's
         # to_module), so self.parameters() would not see the tensors of this call.
-        if self.shield_encoder and torch.is_grad_enabled() and not _carries_grad(self.mlp[-1].weight):
+        if self.shield_encoder and torch.is_grad_enabled() and not carries_grad(self.mlp[-1].weight):
             latent = latent.detach()  # frozen Q (SACLoss.actor_loss): the encoder gets no actor gradient
         return self.mlp(torch.cat([latent, self.measurement(state), action], dim=-1))
+
+    def stacked_forward(self, params: Mapping[str, torch.Tensor], latent: torch.Tensor, state: torch.Tensor,
+                        action: torch.Tensor) -> torch.Tensor:
+        """K heads of this net at once, (K, B, 1): the twin critic as one batched module.
+
+        ``params`` maps this net's own parameter and buffer names (``"mlp.0.weight"``,
+        ``"measurement.state_scale"``, ...) to tensors stacked over K heads (what
+        ``SACLoss(num_qvalue_nets=K)`` keeps). ``latent``, ``state`` and ``action`` are
+        ``(B, ·)`` (shared by the heads) or ``(K, B, ·)``. Each linear layer is one batched
+        matrix product over the heads, so two heads cost the ops of one; the values equal K
+        calls of :meth:`forward` with each head's parameters (``tests/test_update_fused.py``).
+        The encoder shield does not apply: the caller passes the latent it means (detached for
+        the actor loss)."""
+        k = params["mlp.0.weight"].shape[0]
+        scale = params.get("measurement.state_scale")
+        h = self.measurement.prepare(state, None if scale is None else scale.unsqueeze(-2))
+        if h.dim() == 2:
+            h = h.expand(k, *h.shape)
+        h = _stacked(self.measurement.net, "measurement.net", params, h)
+        x = torch.cat([latent.expand(k, *latent.shape[-2:]), h, action.expand(k, *action.shape[-2:])], dim=-1)
+        return _stacked(self.mlp, "mlp", params, x)
+
+
+def _stacked(seq: nn.Sequential, prefix: str, params: Mapping[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+    """Run ``seq`` (Linear and parameter-free layers) with per-head weights ``params`` over
+    ``x`` of shape (K, B, in): a Linear becomes ``baddbmm(bias, x, weightᵀ)``."""
+    for i, layer in enumerate(seq):
+        if isinstance(layer, nn.Linear):
+            x = torch.baddbmm(params[f"{prefix}.{i}.bias"].unsqueeze(-2), x,
+                              params[f"{prefix}.{i}.weight"].transpose(-1, -2))
+        else:
+            x = layer(x)
+    return x
+
+
+def tanh_normal_rsample(loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+    """A reparameterised draw of the actor's distribution and its log-probability, in plain ops.
+
+    The same maths as :class:`DeviceTanhNormal`'s ``rsample_and_log_prob`` (TorchRL's
+    ``TanhNormal``, ``safe_tanh=True``): u = loc + scale · ε with ε ~ N(0, 1) drawn like
+    ``Normal.rsample``; action = mid + half · safetanh(u); log p = Σ [log N(u; loc, scale) −
+    log|d tanh/du| − log half]. Scored on u itself, never on an inverted action. The affine
+    term is skipped when the bounds are [−1, 1], as TanhNormal does. Used by the fused update
+    (``sacfae.loss``); ``tests/test_update_fused.py`` checks it against TanhNormal."""
+    eps = torch.empty_like(loc).normal_()
+    u = loc + eps * scale
+    action = safetanh_noeps(u)
+    log_prob = -((u - loc) ** 2) / (2 * scale**2) - scale.log() - _LOG_SQRT_2PI
+    log_prob = log_prob - 2.0 * (_LOG2 - u - F.softplus(-2.0 * u))
+    if bool((low != -1.0).any() or (high != 1.0).any()):
+        half = (high - low) / 2
+        action = (high + low) / 2 + half * action
+        log_prob = log_prob - half.abs().log()
+    return action, log_prob.sum(-1)
 
 
 class DeviceTanhNormal(TanhNormal):

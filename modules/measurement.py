@@ -65,10 +65,17 @@ class MeasurementEncoder(nn.Module):
             raise ValueError(
                 f"MeasurementEncoder expects (..., {self.in_dim}), got shape {tuple(state.shape)}"
             )
-        if self.state_scale is not None:
-            state = state * self.state_scale
+        return self.net(self.prepare(state, self.state_scale))
+
+    def prepare(self, state: torch.Tensor, state_scale: torch.Tensor | None) -> torch.Tensor:
+        """The input of the first linear layer: ``state`` scaled by ``state_scale`` (broadcast:
+        a stack of per-head scales gives a stack of inputs) and, with ``goal_direction``, the goal
+        as unit direction and scaled distance. Parameter-free, so the stacked twin critic
+        (:meth:`sacfae.modules.QNet.stacked_forward`) shares it."""
+        if state_scale is not None:
+            state = state * state_scale
         if self.goal_direction:
             goal = state[..., :3]
             dist = torch.linalg.vector_norm(goal, dim=-1, keepdim=True)
             state = torch.cat([goal / dist.clamp_min(1e-6), dist, state[..., 3:]], dim=-1)
-        return self.net(state)
+        return state

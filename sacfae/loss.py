@@ -39,9 +39,11 @@ import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
+from torchrl.modules import ProbabilisticActor
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from .config import LossConfig
+from .modules.heads import ActorNet, QNet, tanh_normal_rsample
 
 
 def _net(module: nn.Module) -> nn.Module:
@@ -115,6 +117,19 @@ class SACFAELoss(nn.Module):
             k for k in self.sac.in_keys
             if (k[-1] if isinstance(k, tuple) else k) not in (latent_key, latent_detached_key)
         ]
+        self.gamma = config.gamma
+        # The fused update needs sacfae's own heads reading the standard keys; any other actor
+        # or critic goes through stock SACLoss (reference_forward), which accepts any module.
+        # A tuple, so that they are not registered as submodules: the actor net's parameters are
+        # SACLoss's actor parameters already, and the critic module is read for its structure
+        # only (SACLoss keeps the twin heads' weights), so the state dict stays as it was.
+        self._heads = (_net(actor.module[0]) if isinstance(actor, ProbabilisticActor) else None, _net(critic))
+        self.fused = (isinstance(self._heads[0], ActorNet) and isinstance(self._heads[1], QNet)
+                      and list(actor.module[0].in_keys) == [latent_detached_key, "state"]
+                      and list(critic.in_keys) == [latent_key, "state", "action"])
+        prefix = "module."
+        self._q_keys = [(name[len(prefix):], tuple(name.split(".")))
+                        for name in self.sac.qvalue_network_params.flatten_keys(".").keys()]
 
     @property
     def actor(self) -> TensorDictModuleBase:
@@ -149,6 +164,67 @@ class SACFAELoss(nn.Module):
         return td
 
     def forward(self, batch: TensorDictBase) -> TensorDict:
+        if not self.fused:
+            return self.reference_forward(batch)
+        return self.fused_forward(batch)
+
+    def fused_forward(self, batch: TensorDictBase) -> TensorDict:
+        """The fused update's losses: :meth:`reference_forward`'s maths in plain tensor ops.
+
+        The twin Q heads run as one batched module (:meth:`QNet.stacked_forward` over
+        ``SACLoss``'s stacked parameters, no ``vmap``), the actor's distribution is sampled and
+        scored in closed form (:func:`tanh_normal_rsample`), and no tensordict is built inside.
+        Same parameters, same random draws in the same order (next action, then current
+        action), same reductions: ``tests/test_update_fused.py`` checks losses and gradients
+        against :meth:`reference_forward` within float tolerance."""
+        terms = self._fused_terms(
+            batch.get(self.depth_key), batch.get(("next", self.depth_key)), batch.get("state"),
+            batch.get(("next", "state")), batch.get("action"), batch.get(("next", "reward")),
+            batch.get(("next", "terminated")))
+        return TensorDict(dict(zip(_TERMS, terms)), batch_size=[])
+
+    def _fused_terms(self, depth, next_depth, state, next_state, action, reward, terminated):
+        encoder, target = _net(self.encoder), _net(self.target_encoder)
+        actor, qnet = self._heads
+        live = {k: self.sac.qvalue_network_params.get(key) for k, key in self._q_keys}
+        frozen = {k: v.detach() for k, v in live.items()}
+        log_alpha = self.sac.log_alpha
+        alpha = log_alpha.detach().exp()
+        low, high = actor.action_low, actor.action_high
+        latent = encoder(depth)
+        with torch.no_grad():
+            next_latent = encoder(next_depth)
+            next_latent_target = target(next_depth)
+            # TD(0) target of SAC v2: r + γ (1 − terminated) min_k [Q'_k(s', a') − α log π(a'|s')]
+            next_loc, next_scale = actor(next_latent, next_state)
+            next_action, next_log_prob = tanh_normal_rsample(next_loc, next_scale, low, high)
+            target_params = {k: self.sac.target_qvalue_network_params.get(key) for k, key in self._q_keys}
+            next_q = qnet.stacked_forward(target_params, next_latent_target, next_state, next_action)
+            next_value = (next_q - alpha * next_log_prob.unsqueeze(-1)).min(0)[0]
+            target_q = (reward + self.gamma * (~terminated).int() * next_value).squeeze(-1)
+        pred = qnet.stacked_forward(live, latent, state, action).squeeze(-1)
+        loss_qvalue = _distance(pred, target_q.expand_as(pred), self.config.loss_function).sum(0).mean()
+        td_error = (pred - target_q).abs().detach().max(0)[0]
+        # Actor: reads the detached latent and frozen Q heads, so it trains the actor only.
+        latent_detached = latent.detach()
+        loc, scale = actor(latent_detached, state)
+        new_action, log_prob = tanh_normal_rsample(loc, scale, low, high)
+        q_new = qnet.stacked_forward(frozen, latent_detached, state, new_action).min(0)[0].squeeze(-1)
+        loss_actor = (alpha * log_prob - q_new).mean()
+        log_prob = log_prob.detach()
+        loss_alpha = (-log_alpha * (log_prob + self.sac.target_entropy)).mean()
+        if self.decoder is not None:
+            mse = F.mse_loss(_net(self.decoder)(latent), depth)
+            loss_rec = mse + self.latent_lambda * (0.5 * latent.pow(2).sum(-1).mean())
+        else:
+            mse = loss_rec = latent.new_zeros(())
+        return (loss_qvalue, loss_actor, loss_alpha, loss_rec, alpha, -log_prob.mean(), td_error.mean(),
+                mse.detach())
+
+    def reference_forward(self, batch: TensorDictBase) -> TensorDict:
+        """The same losses through stock TorchRL ``SACLoss`` (``qvalue_v2_loss``, ``actor_loss``,
+        ``alpha_loss``): the oracle the fused :meth:`forward` is tested against (it costs ~3×
+        the ops: ``vmap`` over the Q heads, tensordict bookkeeping, the distribution objects)."""
         td = self.encode(batch)
         latent = td.get(self.latent_key)
         loss_qvalue, q_meta = self.sac.qvalue_v2_loss(td)
@@ -172,7 +248,7 @@ class SACFAELoss(nn.Module):
                 "loss_actor": loss_actor,
                 "loss_alpha": loss_alpha,
                 "loss_reconstruction": loss_rec,
-                "alpha": self.sac._alpha,
+                "alpha": self.sac.log_alpha.detach().exp(),
                 "entropy": -log_prob.mean(),
                 "td_error": q_meta["td_error"].mean(),
                 "reconstruction_mse": mse.detach(),
@@ -195,17 +271,15 @@ class SACFAELoss(nn.Module):
             p.requires_grad_(True)
         return critic
 
-    def clear_cache(self) -> None:
-        """Drop SACLoss's cached detached parameter views (after ``load_state_dict``)."""
-        self.sac.__dict__.pop("_cache", None)
-
-    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
-        out = super().load_state_dict(state_dict, strict=strict, assign=assign)
-        self.clear_cache()
-        return out
-
 
 LOSS_KEYS = ("loss_qvalue", "loss_actor", "loss_alpha", "loss_reconstruction")
+_TERMS = (*LOSS_KEYS, "alpha", "entropy", "td_error", "reconstruction_mse")
+
+
+def _distance(v1: torch.Tensor, v2: torch.Tensor, loss_function: str) -> torch.Tensor:
+    """Element-wise critic regression loss (``LossConfig.loss_function``: l2, l1, smooth_l1)."""
+    return {"l2": F.mse_loss, "l1": F.l1_loss, "smooth_l1": F.smooth_l1_loss}[loss_function](
+        v1, v2, reduction="none")
 
 
 def total_loss(losses: TensorDictBase) -> torch.Tensor:

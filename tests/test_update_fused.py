@@ -1,0 +1,180 @@
+"""The fused update (``SACFAELoss.fused_forward``) against its oracle, stock TorchRL ``SACLoss``
+(``SACFAELoss.reference_forward``): same losses, diagnostics and gradients within float tolerance,
+for every encoder, with terminal transitions and both critic losses; and its two building blocks
+(the stacked twin critic, the closed-form TanhNormal draw) against what they replace."""
+
+import copy
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
+
+from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, total_loss
+from sacfae.config import LossConfig
+from sacfae.modules import factories as mf
+from sacfae.modules.heads import DeviceTanhNormal, make_actor, make_critic, tanh_normal_rsample
+
+IN_SHAPE = (4, 16, 24)
+STATE_DIM, ACTION_DIM, FEATURES = 9, 4, 16
+SCALE = tuple([0.05] * STATE_DIM)
+
+
+def build(name="fae", loss_function="l2", goal_direction=True):
+    torch.manual_seed(0)
+    spec = Bounded(-1.0, 1.0, (ACTION_DIM,))
+    kw = {"stages": 2} if name == "fae" else {}
+    encoder = mf.make_encoder_module(name, IN_SHAPE, FEATURES, **kw)
+    decoder = mf.make_decoder_module(name, IN_SHAPE, FEATURES, **kw)
+    heads = {"hidden": 32, "depth": 2, "measurement_dim": 8, "state_scale": SCALE, "goal_direction": goal_direction}
+    actor = make_actor(FEATURES, STATE_DIM, spec, **heads)
+    critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, **heads)
+    loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=spec,
+                      config=LossConfig(loss_function=loss_function))
+    loss.updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=1)
+    # Targets that differ from the online nets, so a mix-up of the two would show.
+    with torch.no_grad():
+        for p in loss.target_encoder.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+        for p in loss.sac.target_qvalue_network_params.values(True, True):
+            p.add_(0.05 * torch.randn_like(p))
+    return loss
+
+
+def batch(b=12):
+    g = torch.Generator().manual_seed(1)
+    terminated = torch.zeros(b, 1, dtype=torch.bool)
+    terminated[:3] = True
+    return TensorDict({
+        "depth": torch.rand(b, *IN_SHAPE, generator=g),
+        "state": torch.randn(b, STATE_DIM, generator=g) * 5,
+        "action": torch.rand(b, ACTION_DIM, generator=g) * 2 - 1,
+        "next": {
+            "depth": torch.rand(b, *IN_SHAPE, generator=g),
+            "state": torch.randn(b, STATE_DIM, generator=g) * 5,
+            "reward": torch.randn(b, 1, generator=g),
+            "done": terminated.clone(),
+            "terminated": terminated,
+        },
+    }, [b])
+
+
+def losses_and_grads(loss, forward, data):
+    """One call from the same state and the same RNG: the loss terms and every gradient."""
+    state = copy.deepcopy(loss.state_dict())
+    loss.load_state_dict(state)
+    loss.train()
+    torch.manual_seed(7)
+    out = forward(data)
+    params = [p for group in loss.parameter_groups().values() for p in group]
+    grads = torch.autograd.grad(total_loss(out), params, allow_unused=True)
+    loss.load_state_dict(state)  # BatchNorm statistics moved: start the other path from here
+    return out.detach(), grads
+
+
+@pytest.mark.parametrize("name", ["fae", "rae", "cnn", "vit"])
+@pytest.mark.parametrize("loss_function", ["l2", "smooth_l1"])
+def test_fused_update_matches_stock_sacloss(name, loss_function):
+    loss = build(name, loss_function)
+    assert loss.fused
+    data = batch()
+    ref, ref_grads = losses_and_grads(loss, loss.reference_forward, data)
+    new, new_grads = losses_and_grads(loss, loss.fused_forward, data)
+    for key in ref.keys():
+        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=1e-6, msg=key)
+    assert len(new_grads) == len(ref_grads)
+    for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
+        assert (g_new is None) == (g_ref is None), i
+        if g_ref is not None:
+            torch.testing.assert_close(g_new, g_ref, rtol=1e-4, atol=1e-6)
+
+
+def test_fused_update_keeps_the_batchnorm_statistics_of_the_reference():
+    loss = build("fae")
+    data = batch()
+    torch.manual_seed(7)
+    loss.train()
+    start = copy.deepcopy(loss.state_dict())
+    loss.reference_forward(data)
+    ref = copy.deepcopy(loss.state_dict())
+    loss.load_state_dict(start)
+    torch.manual_seed(7)
+    loss.fused_forward(data)
+    for key, value in loss.state_dict().items():
+        torch.testing.assert_close(value, ref[key], msg=key)
+
+
+def test_forward_is_the_fused_path_and_each_term_keeps_its_routing():
+    loss = build("fae")
+    torch.manual_seed(3)
+    out = loss(batch())
+    torch.manual_seed(3)
+    fused = loss.fused_forward(batch())
+    for key in LOSS_KEYS:
+        torch.testing.assert_close(out[key], fused[key])
+    # The actor loss alone reaches the actor only (not the encoder, not the Q heads).
+    loss.zero_grad(set_to_none=True)
+    loss(batch())["loss_actor"].backward()
+    touched = {name for name, ps in loss.parameter_groups().items()
+               if any(p.grad is not None and p.grad.abs().sum() > 0 for p in ps)}
+    assert touched == {"actor"}
+
+
+def test_stacked_critic_equals_each_head_alone():
+    loss = build("fae")
+    qnet = loss.sac.qvalue_network.module  # structure only (SACLoss keeps its weights apart)
+    params = {k: loss.sac.qvalue_network_params.get(key) for k, key in loss._q_keys}
+    g = torch.Generator().manual_seed(2)
+    latent, state = torch.randn(5, FEATURES, generator=g), torch.randn(5, STATE_DIM, generator=g)
+    action = torch.rand(5, ACTION_DIM, generator=g)
+    stacked = qnet.stacked_forward(params, latent, state, action)
+    assert stacked.shape == (2, 5, 1)
+    for head in range(2):
+        head_critic = loss.trained_critic(head).module
+        torch.testing.assert_close(stacked[head], head_critic(latent, state, action), rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("bounds", [(-1.0, 1.0), (torch.tensor([-1.0, -2.0, 0.0, -0.5]),
+                                                  torch.tensor([1.0, 2.0, 3.0, 0.5]))])
+def test_closed_form_tanh_normal_is_torchrl_tanh_normal(bounds):
+    low, high = (torch.as_tensor(b, dtype=torch.float32).expand(ACTION_DIM) for b in bounds)
+    g = torch.Generator().manual_seed(4)
+    loc = (torch.randn(64, ACTION_DIM, generator=g) * 3).requires_grad_(True)  # saturating tanh too
+    scale = (torch.rand(64, ACTION_DIM, generator=g) + 0.05).requires_grad_(True)
+    torch.manual_seed(11)
+    action, log_prob = tanh_normal_rsample(loc, scale, low, high)
+    torch.manual_seed(11)
+    dist = DeviceTanhNormal(loc, scale, low=low.clone(), high=high.clone())
+    ref_action, ref_log_prob = dist.rsample_and_log_prob()
+    torch.testing.assert_close(action, ref_action)
+    torch.testing.assert_close(log_prob, ref_log_prob, rtol=1e-5, atol=1e-5)
+    g_new = torch.autograd.grad((action.sum() + log_prob.sum()), (loc, scale))
+    g_ref = torch.autograd.grad((ref_action.sum() + ref_log_prob.sum()), (loc, scale))
+    for a, b in zip(g_new, g_ref):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+
+
+def test_foreign_heads_fall_back_to_stock_sacloss():
+    from torchrl.modules import MLP, ValueOperator
+
+    class Cat(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = MLP(in_features=FEATURES + STATE_DIM + ACTION_DIM, out_features=1, depth=1, num_cells=8)
+
+        def forward(self, latent, state, action):
+            return self.net(torch.cat([latent, state, action], -1))
+
+    torch.manual_seed(0)
+    spec = Bounded(-1.0, 1.0, (ACTION_DIM,))
+    encoder = mf.make_encoder_module("cnn", IN_SHAPE, FEATURES)
+    actor = make_actor(FEATURES, STATE_DIM, spec, hidden=16, depth=1, measurement_dim=8)
+    critic = ValueOperator(Cat(), in_keys=["latent", "state", "action"])
+    foreign = SACFAELoss(encoder, actor, critic, None, action_spec=spec)
+    assert not foreign.fused
+    torch.manual_seed(5)
+    out = foreign(batch())
+    torch.manual_seed(5)
+    ref = foreign.reference_forward(batch())
+    for key in LOSS_KEYS:
+        torch.testing.assert_close(out[key], ref[key])
