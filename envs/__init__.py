@@ -18,7 +18,7 @@ Design (one concern per file; data flows top to bottom)::
     screen_bins.py per-frame screen-space bins: which geoms each image tile can see, sorted by
                    depth (the camera's first-level acceleration; BVH fallback in full tiles)
     clearance.py   clearance kernel + launcher: distance from N points to the nearest surface
-    camera.py      CameraConfig; DepthCamera: intrinsics (SPEC §2), poses (N,3)+(N,4 wxyz) ->
+    camera.py      CameraConfig; DepthCamera: intrinsics (docs/DESIGN.md §2), poses (N,3)+(N,4 wxyz) ->
                    depth (N,H,W) float32 metres, sensor noise; preallocated buffers, CUDA graph
     noise.py       sensor noise models (Gaussian per paper §4.1, range-proportional, dropout)
     config_tree.py the one config parser: typed dataclass trees overridden by dotted keys, JSON

@@ -1,4 +1,4 @@
-"""DepthCamera: N pinhole z-depth cameras over a :class:`~sacfae.envs.Scene` (SPEC §2), as a
+"""DepthCamera: N pinhole z-depth cameras over a :class:`~sacfae.envs.Scene` (docs/DESIGN.md §2), as a
 :class:`~sacfae.envs.nav_config.CameraConfig` (``NavConfig.camera``) describes them.
 
 Intrinsics: square pixels, ``fx = fy = (W/2) / tan(hfov/2)``, ``cx = W/2``, ``cy = H/2``; rays
@@ -65,7 +65,7 @@ class DepthCamera:
         self._graph = None
         self._graph_version = -1
 
-    # ------------------------------------------------------------------ intrinsics (SPEC §2)
+    # ------------------------------------------------------------------ intrinsics (docs/DESIGN.md §2)
 
     @property
     def fx(self) -> float:

@@ -1,4 +1,4 @@
-"""Clearance query kernel: distance from a point per env to the nearest obstacle surface (SPEC §3).
+"""Clearance query kernel: distance from a point per env to the nearest obstacle surface (docs/DESIGN.md §3).
 
 Used by :meth:`sacfae.envs.Scene.clearance` for crash checks. Same discipline and acceleration
 structures as ``envs/render.py``: the analytic geoms are found through the env's subtree of the

@@ -1,5 +1,5 @@
 """Drone dynamics: body-frame velocity / yaw-rate commands tracked by a first-order response with
-acceleration limits (SPEC §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
+acceleration limits (docs/DESIGN.md §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
 
 Pure torch functions over a small state dataclass, batched over N envs on any device. Every
 parameter, with its default, is a field of :class:`DynamicsConfig` (``NavConfig.dynamics``).

@@ -1,4 +1,4 @@
-"""Seeded, vectorised forest generator (SPEC §4, paper §4.4) -> padded geom tensors ``(N, G, ...)``.
+"""Seeded, vectorised forest generator (docs/DESIGN.md §4, paper §4.4) -> padded geom tensors ``(N, G, ...)``.
 
 A forest is a square of side ``2 * half_extent`` metres centred on home, filled with obstacles of
 the kinds of ``envs/forest_config.py`` (its docstring describes the two styles, ``wild`` and

@@ -1,4 +1,4 @@
-"""Rotation helpers shared by the scene, forest, camera and env code (SPEC §2 conventions).
+"""Rotation helpers shared by the scene, forest, camera and env code (docs/DESIGN.md §2 conventions).
 
 All functions are batched over leading dimensions, differentiable, work on any torch device and
 use MuJoCo's conventions: quaternions are ``wxyz`` (scalar first) and a rotation matrix ``R``

@@ -1,4 +1,4 @@
-"""Geom tensors -> MJCF text, so that a generated forest opens in MuJoCo's viewer (SPEC §4).
+"""Geom tensors -> MJCF text, so that a generated forest opens in MuJoCo's viewer (docs/DESIGN.md §4).
 
 :func:`geoms_to_mjcf` writes ONE env of the scene contract (``envs/__init__``) as a standalone
 MJCF model: every enabled geom becomes a static ``<geom>`` of the world body at the same world

@@ -8,7 +8,7 @@
       reward    RewardConfig     weights of paper eq. (1)-(3) (rewards.py)
       forest    ForestConfig     the generated forests (forest_config.py)
 
-Each section's fields hold the only defaults (the paper's values where it gives one, SPEC §2-§4).
+Each section's fields hold the only defaults (the paper's values where it gives one, docs/DESIGN.md §2-§4).
 ``ForestNavEnv(**overrides)`` and the training config override them through
 :func:`sacfae.envs.config_tree.override` (dotted keys such as ``camera.width`` or nested mappings);
 unknown keys and bad values raise ``ConfigError`` naming the accepted ones. :data:`PRESETS` are
@@ -33,7 +33,7 @@ INITIAL_YAWS = ("zero", "random", "goal")
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """The navigation task (SPEC §3, paper §3.1 and §4.1)."""
+    """The navigation task (docs/DESIGN.md §3, paper §3.1 and §4.1)."""
 
     altitude: float = 2.0
     """Flight altitude (m) of home and goal: among the bushes and the sapling crowns."""
@@ -46,7 +46,7 @@ class TaskConfig:
     initial_yaw: str = "zero"
     """Start heading: "zero" (world +x), "random", or "goal" (facing it). The paper does not say."""
     success_radius: float = 1.0
-    """Success when the distance to the goal is below this (m) (SPEC §3)."""
+    """Success when the distance to the goal is below this (m) (docs/DESIGN.md §3)."""
     safety_distance: float = 0.3
     """Crash when the clearance to the nearest obstacle (ground included) is below this (m)."""
     min_altitude: float = 0.3
@@ -89,7 +89,7 @@ ACCELS = ("bins", "bvh")
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The depth camera the drone carries (SPEC §2, paper §4.1)."""
+    """The depth camera the drone carries (docs/DESIGN.md §2, paper §4.1)."""
 
     width: int = 160
     """Depth image width (px)."""
@@ -131,7 +131,7 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class NavConfig:
-    """Configuration of the forest navigation task (SPEC §3); see the module docstring."""
+    """Configuration of the forest navigation task (docs/DESIGN.md §3); see the module docstring."""
 
     task: TaskConfig = field(default_factory=TaskConfig)
     """Goals, success, crash and timeout."""

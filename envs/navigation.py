@@ -1,5 +1,5 @@
 """ForestNavEnv: the batched forest-navigation task of the paper (§3.1-3.2, §4.1) as a TorchRL
-``EnvBase`` with ``batch_size=[N]`` on one device (SPEC §3).
+``EnvBase`` with ``batch_size=[N]`` on one device (docs/DESIGN.md §3).
 
 Keys (N envs; ``reset`` produces all but ``action`` and ``reward``, ``step`` reads ``action``
 and writes the rest under ``"next"``; reward_terms and episode are declared observations)::
@@ -24,7 +24,7 @@ env returned stays valid after later steps and resets.
 Episode statistics: ``success``, ``crash``, ``timeout`` (1.0 at the ending step, else 0),
 ``start_goal_distance`` (m), ``path_length`` (m flown), ``flight_time`` (s, length * dt),
 ``mean_speed`` (path_length / flight_time, m/s), ``max_speed`` (largest speed seen, m/s),
-``return`` (sum of rewards) and ``length`` (steps). They are the inputs of SPEC §7's metrics.
+``return`` (sum of rewards) and ``length`` (steps). They are the inputs of docs/DESIGN.md §7's metrics.
 
 Timing (paper §4.1): control at 1/dt = 20 Hz; the camera runs at 10 Hz on a clock shared by all
 envs (a new frame at every ``depth_period``-th step of the env's lifetime, whatever the episode
@@ -32,7 +32,7 @@ boundaries, as a real camera would); between frames the last one stays in the st
 sees its start view at once and fills its stack with it (clean start views are cached per forest
 when the start pose is fixed, see ``_start_frames``).
 
-Termination (SPEC §3): success ``||g|| < success_radius``; crash when ``scene.clearance(pos) <
+Termination (docs/DESIGN.md §3): success ``||g|| < success_radius``; crash when ``scene.clearance(pos) <
 safety_distance``, the altitude leaves [min_altitude, max_altitude] or |x|, |y| exceed the forest
 half extent + boundary_margin (a crash that is also within the success radius counts as a crash);
 timeout (truncated only) at ``max_steps``.
@@ -70,7 +70,7 @@ EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_leng
 
 
 def normalize_depth(depth: torch.Tensor, far: float) -> torch.Tensor:
-    """Network input normalisation (SPEC §2), the one place it happens: ``depth / far`` in [0, 1]."""
+    """Network input normalisation (docs/DESIGN.md §2), the one place it happens: ``depth / far`` in [0, 1]."""
     return (depth / far).clamp_(0.0, 1.0)
 
 
@@ -228,7 +228,7 @@ class ForestNavEnv(EnvBase):
         self._depth_buf = torch.empty(self.num_envs, cam.height, cam.width, device=self.device)
 
     def _render(self, drone: dyn.DroneState) -> torch.Tensor:
-        """Normalised noisy depth ``(N, H, W)`` from the camera at the body origin (SPEC §2):
+        """Normalised noisy depth ``(N, H, W)`` from the camera at the body origin (docs/DESIGN.md §2):
         the camera adds its sensor noise with the env's generator (paper §4.1)."""
         quat = dyn.attitude_quat(drone, self.config.dynamics.camera_tilt)
         depth = self.camera.render(drone.pos, quat, generator=self.rng, out=self._depth_buf)

@@ -1,13 +1,13 @@
-"""Depth sensor noise (paper §4.1, SPEC §2).
+"""Depth sensor noise (paper §4.1, docs/DESIGN.md §2).
 
 The paper adds zero-mean Gaussian noise of variance 0.1 m² to the depth images. Here it is
 added in metres to the rendered z-depth and the result is clipped back to ``[near, far]``
-(SPEC §2: "applied in metres before clipping"; the renderer already reports misses as ``far``
+(docs/DESIGN.md §2: "applied in metres before clipping"; the renderer already reports misses as ``far``
 and too-near hits as ``near``, so clipping after the noise keeps the valid range). Optional
 extras, off by default: a range-proportional Gaussian term (std = ``range_std_ratio`` · depth,
 how stereo error grows with distance) and pixel dropout (each pixel independently replaced by
 ``dropout_value``, default ``far`` = "no return"). Every draw goes through the
-``torch.Generator`` passed in (STYLE.md #3), on the depth's device.
+``torch.Generator`` passed in (docs/DESIGN.md §8.3), on the depth's device.
 """
 
 from __future__ import annotations

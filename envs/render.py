@@ -1,6 +1,6 @@
 """Warp kernels of the depth camera (z-depth ray casting), with one launcher per output.
 
-Everything here follows MuJoCo Warp's discipline (STYLE.md #6): module-level ``@wp.kernel``s
+Everything here follows MuJoCo Warp's discipline (docs/DESIGN.md §8.6): module-level ``@wp.kernel``s
 whose parameters are grouped under ``# In:`` / ``# Out:`` (inputs are never written), the ray
 maths of each geom type in its own ``@wp.func``, and one documented Python launcher per output
 (:func:`launch_depth`, :func:`launch_group_roots`; the clearance query's kernel and launcher are
@@ -10,7 +10,7 @@ Ray semantics match MuJoCo's ``mj_ray`` (``engine_ray.c``) type by type: a ray i
 ``o + t·d`` with ``t ≥ 0`` measured in multiples of ``|d|``; a ray that starts inside a convex
 geom reports the distance to where it leaves it; planes are one-sided (hit only from their +z
 side) and finite where ``size[0]``/``size[1]`` > 0; tangent rays miss. The camera casts the
-un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (SPEC §2).
+un-normalised ray ``(1, y', z')`` in its body frame, so ``t`` *is* the z-depth (docs/DESIGN.md §2).
 
 Acceleration, two levels: (1) per frame, screen-space bins (``envs/screen_bins.py``): each
 camera's tiles list the analytic primitives that can be hit there, sorted by nearest depth, and a
@@ -232,7 +232,7 @@ def pixel_of(p: int, width: int, tile_w: int, tile_h: int) -> wp.vec2i:
 def camera_ray(quat: wp.vec4, u: int, v: int, fx: float, fy: float, cx: float, cy: float) -> wp.vec3:
     """World direction of pixel (u, v) for a camera with world quaternion ``quat`` (wxyz).
 
-    Body frame FLU: optical axis +x, image right −y, image up +z (SPEC §2); the body-frame ray
+    Body frame FLU: optical axis +x, image right −y, image up +z (docs/DESIGN.md §2); the body-frame ray
     is (1, y', z'), un-normalised, so a hit's ray parameter equals its z-depth.
     """
     q = wp.normalize(wp.quat(quat[1], quat[2], quat[3], quat[0]))

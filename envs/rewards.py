@@ -1,4 +1,4 @@
-"""Reward of paper eq. (1)-(3) as named terms (SPEC §3), pure torch functions.
+"""Reward of paper eq. (1)-(3) as named terms (docs/DESIGN.md §3), pure torch functions.
 
     r_t = r_g + r_a
     r_g = +R_b if ||g_t|| < 1 m (goal);  -R_b on crash;  0 otherwise
@@ -6,7 +6,7 @@
 
 Terms returned by :func:`reward_terms` (their sum is the reward)::
 
-    progress  R_b (||g_{t-1}|| - ||g_t||) / g_0   signed decrease of the goal distance (SPEC §3:
+    progress  R_b (||g_{t-1}|| - ||g_t||) / g_0   signed decrease of the goal distance (docs/DESIGN.md §3:
               the paper's ||g_{t-1} - g_t|| taken literally would pay for any motion)
     time      -R_b alpha / t_max                   every step
     blind     -R_b beta / t_max * M_t              blind-flight penalty (see blind_flight)
@@ -40,7 +40,7 @@ class RewardConfig:
     beta: float = 0.5
     """Blind-flight weight: -R_b·beta/t_max per blind step."""
     blind_speed_threshold: float = 0.3
-    """M_t counts only above this speed (m/s) (SPEC §3)."""
+    """M_t counts only above this speed (m/s) (docs/DESIGN.md §3)."""
 
     def __post_init__(self):
         if not (math.isfinite(self.goal_reward) and self.goal_reward > 0):
@@ -54,7 +54,7 @@ class RewardConfig:
 def camera_half_fovs(width: int, height: int, fx: float, fy: float) -> tuple[float, float]:
     """Half fields of view (horizontal, vertical) in radians of a pinhole camera.
 
-    ``atan((W/2)/fx)``, ``atan((H/2)/fy)``: 60.0° and 52.4° for SPEC §2's 160x120, fx = fy = 46.188.
+    ``atan((W/2)/fx)``, ``atan((H/2)/fy)``: 60.0° and 52.4° for docs/DESIGN.md §2's 160x120, fx = fy = 46.188.
     """
     return math.atan(0.5 * width / fx), math.atan(0.5 * height / fy)
 
@@ -65,7 +65,7 @@ def blind_flight(
     half_vfov: float,
     speed_threshold: float,
 ) -> torch.Tensor:
-    """Blind-flight indicator M_t (paper eq. 3, SPEC §3) as a bool tensor ``(...,)``.
+    """Blind-flight indicator M_t (paper eq. 3, docs/DESIGN.md §3) as a bool tensor ``(...,)``.
 
     ``velocity_cam (..., 3)`` is the velocity in the camera frame (FLU: x = optical axis, y left,
     z up). M_t is True when the speed exceeds ``speed_threshold`` and the direction of motion lies

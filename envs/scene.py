@@ -1,4 +1,4 @@
-"""Scene: the static geometry of N environments on one torch device (SPEC §4).
+"""Scene: the static geometry of N environments on one torch device (docs/DESIGN.md §4).
 
 A scene holds the padded analytic geoms of every env (the scene contract of ``envs/__init__``:
 ``geom_type (N, G)`` MuJoCo ``mjtGeom`` codes with ``GEOM_NONE`` = -1 padding, ``geom_pos``,
@@ -191,7 +191,7 @@ class Scene:
     def forest(cls, num_envs: int, density: str | float = "medium", seed: int = 0, device="cpu", config=None,
                home_xy=None, goal_xy=None, *, generator: torch.Generator | None = None,
                bvh_constructor: str | None = None) -> Scene:
-        """Seeded forests from ``envs/forest.py`` (SPEC §4): ``config`` (a ForestConfig; default one
+        """Seeded forests from ``envs/forest.py`` (docs/DESIGN.md §4): ``config`` (a ForestConfig; default one
         of ``density``), drawn from ``generator`` (default a CPU generator seeded with ``seed``), so
         the same seed gives the same forest on every device. The env builds its scene this way."""
         from .forest import generate_forest
@@ -387,7 +387,7 @@ class Scene:
 
     def clearance(self, points: torch.Tensor, max_distance: float = 10.0, validate: bool = True) -> torch.Tensor:
         """Distance ``(N,)`` from each env's point ``(N, 3)`` to the nearest obstacle surface of that
-        env, ground plane included (for crash checks, SPEC §3).
+        env, ground plane included (for crash checks, docs/DESIGN.md §3).
 
         Exact per analytic type (ellipsoids to bisection precision), planes as half-spaces,
         triangles unsigned. Negative inside an analytic geom or below a plane. Geoms farther

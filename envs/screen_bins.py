@@ -7,7 +7,7 @@ the tile, sorted by their nearest camera depth (``zmin``, the smallest optical-a
 of the AABB's corners). A ray then tests only its tile's list, in that order, and stops at the
 first geom whose ``zmin`` is not nearer than its best hit so far (nothing further down can be
 nearer: a hit point lies inside the geom's AABB, and its ray parameter *is* its optical-axis
-coordinate, SPEC §2). The rays of a tile test the same short list, so this also keeps the
+coordinate, docs/DESIGN.md §2). The rays of a tile test the same short list, so this also keeps the
 threads of a CUDA warp coherent.
 
 Exactness (nothing is culled that a ray could hit):

@@ -1,4 +1,4 @@
-"""sacfae.modules — the paper's networks (SPEC §5, paper §3.3 and Fig. 3) as plain
+"""sacfae.modules — the paper's networks (docs/DESIGN.md §5, paper §3.3 and Fig. 3) as plain
 ``nn.Module``s and TensorDictModules that any TorchRL project can import.
 
 Design::

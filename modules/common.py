@@ -1,5 +1,5 @@
 """Building blocks shared by the encoders and decoders: input-shape checks, shape probing by a
-dummy forward pass (flatten sizes are measured, never typed in: STYLE §2), and the output head
+dummy forward pass (flatten sizes are measured, never typed in: docs/DESIGN.md §8.2), and the output head
 Linear -> LayerNorm -> tanh that every encoder ends with (paper Fig. 3; SAC-AE's encoder head).
 """
 

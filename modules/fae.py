@@ -1,4 +1,4 @@
-"""The focus autoencoder (FAE) of the paper (§3.3, Fig. 3; SPEC §5): ``FocusEncoder`` and its
+"""The focus autoencoder (FAE) of the paper (§3.3, Fig. 3; docs/DESIGN.md §5): ``FocusEncoder`` and its
 mirror ``FocusDecoder``.
 
 ``variant="paper"`` (default) — what the paper describes: ``stages`` times

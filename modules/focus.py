@@ -1,4 +1,4 @@
-"""Focus: lossless space-to-depth slicing (paper §3.3, SPEC §5) and its exact inverse.
+"""Focus: lossless space-to-depth slicing (paper §3.3, docs/DESIGN.md §5) and its exact inverse.
 
 The channel order is YOLOv5's ``Focus``::
 

@@ -1,4 +1,4 @@
-"""``MeasurementEncoder``: the state branch of the paper (§3.3, Fig. 3; SPEC §5) — a 2-layer MLP
+"""``MeasurementEncoder``: the state branch of the paper (§3.3, Fig. 3; docs/DESIGN.md §5) — a 2-layer MLP
 that maps the measurement vector [goal in body frame, body velocity, body acceleration] (9 values
 in the default env) to 128 features.
 

@@ -1,5 +1,5 @@
 """SAC-AE's convolutional encoder and decoder (Yarats et al. 2019, "Improving Sample Efficiency in
-Model-Free RL from Images"), the paper's SAC_RAE and SAC_CNN baselines (paper §4.3, SPEC §5).
+Model-Free RL from Images"), the paper's SAC_RAE and SAC_CNN baselines (paper §4.3, docs/DESIGN.md §5).
 
 ``RAEEncoder``: ``num_layers`` (4) 3x3 convs of ``num_filters`` (32) channels, no padding, ReLU
 after each, strides ``(2, 1, 1, 1)`` by default (SAC-AE's stack), then Linear -> LayerNorm -> tanh

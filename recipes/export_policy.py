@@ -10,7 +10,7 @@ the encoder and actor are built from shapes (the weights do not change the laten
 ".[export]"``), ``policy.onnx``; checks that each export reproduces the eager deterministic action
 (max abs error <= 1e-5), and reports the latency of one action (batch 1) with
 ``torch.set_num_threads(1)`` / onnxruntime on one thread: the drone's budget is one action per
-control step, 20 Hz (SPEC §2), and the paper's target is above 15 Hz.
+control step, 20 Hz (docs/DESIGN.md §2), and the paper's target is above 15 Hz.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def _modules(args):
     in_shape = tuple(args.in_shape)
     kw = {"variant": args.variant} if args.variant else {}
     encoder = make_encoder_module(args.encoder, in_shape, **kw)
-    # SPEC §3 command ranges for k = 1: vx, vy, vz [m/s], yaw rate [rad/s]
+    # docs/DESIGN.md §3 command ranges for k = 1: vx, vy, vz [m/s], yaw rate [rad/s]
     spec = Bounded(low=torch.tensor([-0.6, -2.0, -2.0, -1.6]),
                    high=torch.tensor([3.0, 2.0, 2.0, 1.6]), shape=(4,))
     actor = make_actor(encoder.module.net.feature_dim, args.state_dim, spec)

@@ -7,7 +7,7 @@ stacks rendered from the project's forests (a measurement, not a test).
 Data: ``sacfae.envs.Scene.forest`` scenes (``--density``, seeded) seen by
 ``sacfae.envs.DepthCamera`` (160x120, 120 deg, z-depth, no sensor noise) from random collision-free
 poses at flight altitude; each sample is a 4-frame stack at 10 Hz along a straight, constant-speed
-flight segment (oldest frame first), normalised by far = 15 m like the policy's input (SPEC §2).
+flight segment (oldest frame first), normalised by far = 15 m like the policy's input (docs/DESIGN.md §2).
 Train and test stacks come from different forests (different seeds).
 
 Training: every model gets the same data order, batch size, number of Adam steps and learning
@@ -29,7 +29,7 @@ from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.modules import make_decoder, make_encoder
 
 MODELS = {"fae": ("fae", {}), "fae-release": ("fae", {"variant": "release"}), "rae": ("rae", {})}
-FRAMES, FRAME_DT = 4, 0.1  # 4-frame stack, depth frames at 10 Hz (SPEC §2)
+FRAMES, FRAME_DT = 4, 0.1  # 4-frame stack, depth frames at 10 Hz (docs/DESIGN.md §2)
 
 
 def parse_args() -> argparse.Namespace:

@@ -1,7 +1,7 @@
 """Render a seeded forest: depth images from home along several headings and a top-down map.
 
-Builds ``Scene.forest`` (SPEC §4) for one env with the goal on the circle of radius
-``NavConfig.goal_radius`` at a seeded bearing, renders z-depth images (SPEC §2: 160x120, 120°
+Builds ``Scene.forest`` (docs/DESIGN.md §4) for one env with the goal on the circle of radius
+``NavConfig.goal_radius`` at a seeded bearing, renders z-depth images (docs/DESIGN.md §2: 160x120, 120°
 HFOV, 0.1-15 m) with :class:`~sacfae.envs.DepthCamera` from home at the flight altitude along
 ``--num-views`` evenly spaced headings (the first one faces the goal), and writes
 

@@ -2,13 +2,17 @@
 
 The data path reads one way: scene -> camera -> env (``sacfae.envs``) -> collector -> replay ->
 loss -> trainer -> checkpoint -> evaluation, with the networks in ``sacfae.modules``. One file per
-concern; each imports only what comes before it::
+concern. ``sacfae.envs`` and ``sacfae.modules`` are libraries: they import nothing from the
+modules listed here, which import them; and no module of the package imports itself back through
+a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy imports included
+(docs/DESIGN.md §1)::
 
     config.py      the ONE typed config tree (the env's NavConfig is its ``env`` section),
                    presets laptop / paper / quick / smoke; one parser for presets, flags, JSON
     builders.py    env, agent (encoder, decoder, actor, critic), loss, optimizer, replay and the
                    acting policy from a config and the env's specs
     collect.py     batched collection from N envs into the replay (Algorithm 1's inner loop)
+    collect_ray.py the same rounds with the envs in Ray workers (``collect.backend=ray``)
     replay.py      on-device replay of 25,600 transitions in a memory-conscious layout
     loss.py        SACFAELoss: TorchRL's SACLoss with the encoder kept outside it (critic and
                    reconstruction train it, the actor reads a detached latent), two soft-update
@@ -28,7 +32,8 @@ concern; each imports only what comes before it::
     evaluation.py  seeded evaluation of any policy over scenes (same episodes for every method)
     report.py      evaluation files: per-episode CSV, markdown, JSON, trajectory PNGs, depth GIFs
     plotting.py    the one picture convention (depth colours in metres, outcome colours)
-    table2.py      the Table 2 reproduction pipeline (stages, resume)
+    table2.py      the Table 2 reproduction pipeline (stages, resume); table2_ray.py its Ray grid
+    planners/      the EGO-Planner-style map-based baseline (occupancy, search, B-spline optimisation)
     cli.py         the command lines ``sacfae-train`` and ``sacfae-evaluate``
 
 Training data flow::

@@ -1,4 +1,4 @@
-"""Self-describing checkpoints (STYLE #10): state dicts + resolved config + env specs + counters +
+"""Self-describing checkpoints (docs/DESIGN.md §8.10): state dicts + resolved config + env specs + counters +
 code version, written atomically (temp file in the same folder, then ``os.replace``), and
 :func:`load_policy`, which rebuilds the acting policy (encoder + actor) from the folder alone.
 

@@ -14,10 +14,9 @@ Host syncs: one per step (has any env finished?), which the round's stopping rul
 statistics are copied to the host only at steps where an episode finished. Transitions reach the
 replay in blocks of ``write_every`` steps (one ``extend`` each; all are in before a round ends).
 
-Measured on a shared 2-core CPU (``quick`` preset: 4 envs, 32x24 depth, 600 batched steps, the
-policy acting): this loop 673 transitions/s, TorchRL's ``Collector`` (50-step batches, then one
-``extend``) 658/s — on par (with one ``extend`` per step this loop was 594/s). It is kept for the
-episode-count stopping rule, not for speed.
+It is kept for the episode-count stopping rule, not for speed: when it was chosen it ran on
+par with TorchRL's ``Collector`` on a CPU, provided transitions are written in blocks (one
+``extend`` per step was markedly slower). ``recipes/bench_collect.py`` measures it today.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""The training config (STYLE #8): ONE typed tree of frozen dataclasses, a docstring per field,
-defaults in exactly one place (the field defaults are the paper's values, Table 1 / SPEC §6), the
+"""The training config (docs/DESIGN.md §8.8): ONE typed tree of frozen dataclasses, a docstring per field,
+defaults in exactly one place (the field defaults are the paper's values, Table 1 / docs/DESIGN.md §6), the
 env's own :class:`~sacfae.envs.NavConfig` as its ``env`` section, presets by name that override a
 few keys, and one parser (:mod:`sacfae.envs.config_tree`) for presets, ``--set KEY=VALUE``,
 ``--env KEY=VALUE`` and saved ``config.json`` files alike.

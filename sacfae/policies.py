@@ -1,7 +1,7 @@
 """The policy interface of evaluation and the non-learned controllers scored beside SAC_FAE.
 
 A *policy* maps a TensorDict holding ``"depth"`` ``(N, 4, H, W)`` and ``"state"`` ``(N, 9)``
-(SPEC §3) to one holding ``"action"`` ``(N, 4)`` in ``[-1, 1]``: a TorchRL actor
+(docs/DESIGN.md §3) to one holding ``"action"`` ``(N, 4)`` in ``[-1, 1]``: a TorchRL actor
 (``TensorDictModule``), one of the controllers here, or a plain function ``fn(depth, state) ->
 action`` wrapped by :func:`from_callable`. A policy that needs the env to be built (its action
 spec, its command ranges) is given as a :class:`PolicyFactory`.

@@ -1,4 +1,4 @@
-"""Run logger (STYLE #9): one CSV always (``progress.csv``), TensorBoard optionally, namespaced
+"""Run logger (docs/DESIGN.md §8.9): one CSV always (``progress.csv``), TensorBoard optionally, namespaced
 keys (``train/*``, ``eval/*``, ``loss/*``, ``reward/<term>``, ``time/*``).
 
 Rows are plain floats: the trainer syncs device values once per row, never per step. The CSV's

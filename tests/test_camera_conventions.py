@@ -1,4 +1,4 @@
-"""DepthCamera conventions (SPEC §2): intrinsics, z-depth, image orientation, near/far, inputs."""
+"""DepthCamera conventions (docs/DESIGN.md §2): intrinsics, z-depth, image orientation, near/far, inputs."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Gradient routing of SACFAELoss (STYLE #5, paper §3.3): each loss term, backpropagated alone,
+"""Gradient routing of SACFAELoss (docs/DESIGN.md §8.5, paper §3.3): each loss term, backpropagated alone,
 reaches exactly its parameter groups. Also: soft-update rates, the target encoder, the decoder's
 weight decay group. Small inputs and nets from the project's own factories."""
 

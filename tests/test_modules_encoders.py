@@ -83,7 +83,7 @@ def test_gradients_reach_every_decoder_parameter(name, kw):
 def test_release_variant_layout_is_the_authors():
     enc = FocusEncoder((4, 120, 160), variant="release")
     assert enc.conv_output_shape == (64, 30, 40)
-    assert enc.head[1].in_features == 76_800  # SPEC §5: the release's 76,800 -> feature Linear
+    assert enc.head[1].in_features == 76_800  # docs/DESIGN.md §5: the release's 76,800 -> feature Linear
     assert any(isinstance(m, torch.nn.SELU) for m in enc.modules())
 
 

@@ -11,7 +11,7 @@ from torchrl.objectives import SACLoss
 
 from sacfae.modules import ActorNet, MeasurementEncoder, make_actor, make_critic
 
-LOW = torch.tensor([-0.6, -2.0, -2.0, -1.6])  # SPEC §3 command ranges: asymmetric on purpose
+LOW = torch.tensor([-0.6, -2.0, -2.0, -1.6])  # docs/DESIGN.md §3 command ranges: asymmetric on purpose
 HIGH = torch.tensor([3.0, 2.0, 2.0, 1.6])
 
 

@@ -3,7 +3,7 @@ and its signed distance field in a window that moves with the drone (torch, batc
 
 - **Grid.** World-aligned voxels of ``voxel`` metres over the flight volume (the forest's square
   plus margin, 0 to ``z_max``), holding log-odds, 0 = unknown. Each new depth frame is
-  back-projected through the camera model (z-depth, SPEC §2) from the drone's pose (position and
+  back-projected through the camera model (z-depth, docs/DESIGN.md §2) from the drone's pose (position and
   heading: the camera is level, ``dynamics.camera_tilt=False``): every ``ray_stride``-th pixel's
   ray marks its end voxel occupied (``+hit``, when the ray returned before ``far``) and
   ``free_samples`` points before it free (``-miss``, up to ``free_range``). The camera's noise goes
