@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import warp as wp
 
-from .render import (GEOM_BOX, GEOM_CAPSULE, GEOM_CYLINDER, GEOM_ELLIPSOID, GEOM_PLANE, GEOM_SPHERE,
-                     torch_stream)
+from .geometry import GeomType
+from .render import torch_stream
 
 # ---------------------------------------------------------------- distance maths
 
@@ -65,23 +65,23 @@ def geom_distance(gtype: int, pos: wp.vec3, rot: wp.mat33, size: wp.vec3, p: wp.
     Planes are half-spaces (their finite render extent is ignored, as in MuJoCo collisions).
     """
     lp = wp.transpose(rot) * (p - pos)
-    if gtype == GEOM_PLANE:
+    if gtype == GeomType.PLANE:
         return lp[2]
-    if gtype == GEOM_SPHERE:
+    if gtype == GeomType.SPHERE:
         return wp.length(lp) - size[0]
-    if gtype == GEOM_CAPSULE:
+    if gtype == GeomType.CAPSULE:
         z = wp.clamp(lp[2], -size[1], size[1])
         return wp.length(wp.vec3(lp[0], lp[1], lp[2] - z)) - size[0]
-    if gtype == GEOM_CYLINDER:
+    if gtype == GeomType.CYLINDER:
         dr = wp.sqrt(lp[0] * lp[0] + lp[1] * lp[1]) - size[0]
         dz = wp.abs(lp[2]) - size[1]
         outside = wp.sqrt(wp.max(dr, 0.0) * wp.max(dr, 0.0) + wp.max(dz, 0.0) * wp.max(dz, 0.0))
         return outside + wp.min(wp.max(dr, dz), 0.0)
-    if gtype == GEOM_BOX:
+    if gtype == GeomType.BOX:
         q = wp.vec3(wp.abs(lp[0]) - size[0], wp.abs(lp[1]) - size[1], wp.abs(lp[2]) - size[2])
         qp = wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0))
         return wp.length(qp) + wp.min(wp.max(wp.max(q[0], q[1]), q[2]), 0.0)
-    if gtype == GEOM_ELLIPSOID:
+    if gtype == GeomType.ELLIPSOID:
         return _ellipsoid_distance(lp, size)
     return 1.0e30
 
@@ -146,13 +146,13 @@ def clearance_kernel(
     for k in range(plane_idx.shape[1]):
         g = plane_idx[env, k]
         if g >= 0:
-            best = wp.min(best, geom_distance(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], p))
+            best = wp.min(best, geom_distance(GeomType.PLANE, geom_pos[g], geom_rot[g], geom_size[g], p))
     r = wp.vec3(max_dist)
     query = wp.bvh_query_aabb(bvh_id, p - r, p + r, env_root[env, 0])
     i = int(0)
     while wp.bvh_query_next(query, i):
         gt = geom_type[i]
-        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+        if gt >= GeomType.SPHERE and gt <= GeomType.BOX:
             best = wp.min(best, geom_distance(gt, geom_pos[i], geom_rot[i], geom_size[i], p))
     if env_root[env, 2] >= 0:
         tq = wp.bvh_query_aabb(tri_bvh_id, p - r, p + r, env_root[env, 2])

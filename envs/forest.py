@@ -49,8 +49,6 @@ __all__ = ["DENSITY_NAMES", "FOREST_STYLES", "OBSTACLE_KINDS", "PAPER_DENSITIES"
            "ForestConfig", "forest_geom_count", "forest_layout", "forest_obstacle_count",
            "forest_obstacle_counts", "generate_forest", "style_densities"]
 
-_PLANE, _CAPSULE, _ELLIPSOID = int(GeomType.PLANE), int(GeomType.CAPSULE), int(GeomType.ELLIPSOID)
-_CYLINDER, _BOX = int(GeomType.CYLINDER), int(GeomType.BOX)
 
 # Base colours (RGBA) of each part; each obstacle's colour is jittered by ``colour_jitter``.
 _COLOURS = {
@@ -162,17 +160,17 @@ def _trees(gen, shape, discs, config):
         footprint = torch.maximum(footprint, torch.where(has_branch, b_reach, 0.0).amax(-1))
     xy, enabled = _place(gen, footprint, discs, config)
     zeros = torch.zeros(shape)
-    trunk = _block(torch.full(shape, _CYLINDER), torch.stack([xy[..., 0], xy[..., 1], 0.5 * height], -1),
+    trunk = _block(torch.full(shape, GeomType.CYLINDER), torch.stack([xy[..., 0], xy[..., 1], 0.5 * height], -1),
                    torch.eye(3).expand(*shape, 3, 3), torch.stack([radius, 0.5 * height, zeros], -1),
                    _colour(gen, "trunk", shape, config.colour_jitter))
-    canopy = _block(torch.where(has_canopy, _ELLIPSOID, GEOM_NONE), torch.stack([xy[..., 0], xy[..., 1], height], -1),
+    canopy = _block(torch.where(has_canopy, GeomType.ELLIPSOID, GEOM_NONE), torch.stack([xy[..., 0], xy[..., 1], height], -1),
                     yaw_matrix(canopy_yaw), canopy_axes, _colour(gen, "canopy", shape, config.colour_jitter))
     # Capsule axis = local z, pointing (cos p cos a, cos p sin a, sin p): pi/2 - p off the vertical.
     rot = _axis_matrix(b_azimuth, 0.5 * math.pi - b_pitch)
     direction = rot[..., :, 2]
     root = torch.cat([xy[..., None, :].expand(*bshape, 2), b_height[..., None]], -1)
     centre = root + (b_start + b_half)[..., None] * direction
-    branch = _block(torch.where(has_branch, _CAPSULE, GEOM_NONE), centre, rot,
+    branch = _block(torch.where(has_branch, GeomType.CAPSULE, GEOM_NONE), centre, rot,
                     torch.stack([b_radius, b_half, torch.zeros(bshape)], -1),
                     _colour(gen, "branch", bshape, config.colour_jitter))
     n, b = shape[-1], config.branches_per_tree
@@ -189,10 +187,10 @@ def _saplings(gen, shape, discs, config):
                         _uniform(gen, config.sapling_crown_half_height, shape)], dim=-1)
     yaw = _uniform(gen, (-math.pi, math.pi), shape)
     xy, enabled = _place(gen, torch.maximum(radius, axes[..., :2].amax(-1)), discs, config)
-    trunk = _block(torch.full(shape, _CYLINDER), torch.cat([xy, 0.5 * crown_z[..., None]], -1),
+    trunk = _block(torch.full(shape, GeomType.CYLINDER), torch.cat([xy, 0.5 * crown_z[..., None]], -1),
                    torch.eye(3).expand(*shape, 3, 3), torch.stack([radius, 0.5 * crown_z, torch.zeros(shape)], -1),
                    _colour(gen, "trunk", shape, config.colour_jitter))
-    crown = _block(torch.full(shape, _ELLIPSOID), torch.cat([xy, crown_z[..., None]], -1), yaw_matrix(yaw), axes,
+    crown = _block(torch.full(shape, GeomType.ELLIPSOID), torch.cat([xy, crown_z[..., None]], -1), yaw_matrix(yaw), axes,
                    _colour(gen, "crown", shape, config.colour_jitter))
     return [(trunk, enabled), (crown, enabled)]
 
@@ -206,7 +204,7 @@ def _leaning(gen, shape, discs, config):
     xy, enabled = _place(gen, half * torch.sin(tilt) + radius, discs, config)
     rot = _axis_matrix(azimuth, tilt)
     pos = torch.cat([xy, (half * torch.cos(tilt))[..., None]], -1)
-    trunk = _block(torch.full(shape, _CAPSULE), pos, rot, torch.stack([radius, half, torch.zeros(shape)], -1),
+    trunk = _block(torch.full(shape, GeomType.CAPSULE), pos, rot, torch.stack([radius, half, torch.zeros(shape)], -1),
                    _colour(gen, "leaning", shape, config.colour_jitter))
     return [(trunk, enabled)]
 
@@ -217,7 +215,7 @@ def _bushes(gen, shape, discs, config):
     z = axes[..., 2] * _uniform(gen, config.bush_emergence, shape)
     yaw = _uniform(gen, (-math.pi, math.pi), shape)
     xy, enabled = _place(gen, axes[..., :2].amax(-1), discs, config)
-    bush = _block(torch.full(shape, _ELLIPSOID), torch.cat([xy, z[..., None]], -1), yaw_matrix(yaw), axes,
+    bush = _block(torch.full(shape, GeomType.ELLIPSOID), torch.cat([xy, z[..., None]], -1), yaw_matrix(yaw), axes,
                   _colour(gen, "bush", shape, config.colour_jitter))
     return [(bush, enabled)]
 
@@ -234,7 +232,7 @@ def _rocks(gen, shape, discs, config):
     z = extent_z * (2.0 * emergence - 1.0)
     footprint = torch.where(is_box, half.norm(dim=-1), half.amax(-1))  # bounding-sphere radius
     xy, enabled = _place(gen, footprint, discs, config)
-    rock = _block(torch.where(is_box, _BOX, _ELLIPSOID), torch.cat([xy, z[..., None]], -1), rot, half,
+    rock = _block(torch.where(is_box, GeomType.BOX, GeomType.ELLIPSOID), torch.cat([xy, z[..., None]], -1), rot, half,
                   _colour(gen, "rock", shape, config.colour_jitter))
     return [(rock, enabled)]
 
@@ -247,7 +245,7 @@ def _logs(gen, shape, discs, config):
     lie_down = torch.tensor([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
     rot = yaw_matrix(yaw) @ lie_down
     xy, enabled = _place(gen, half_length + radius, discs, config)
-    log = _block(torch.full(shape, _CAPSULE), torch.cat([xy, radius[..., None]], -1), rot,
+    log = _block(torch.full(shape, GeomType.CAPSULE), torch.cat([xy, radius[..., None]], -1), rot,
                  torch.stack([radius, half_length, torch.zeros(shape)], -1),
                  _colour(gen, "log", shape, config.colour_jitter))
     return [(log, enabled)]
@@ -296,7 +294,7 @@ def generate_forest(
     if config.ground_plane:
         shape = (num_envs, 1)
         half = config.ground_half_size
-        ground = _block(torch.full(shape, _PLANE), torch.zeros(*shape, 3), torch.eye(3).expand(*shape, 3, 3),
+        ground = _block(torch.full(shape, GeomType.PLANE), torch.zeros(*shape, 3), torch.eye(3).expand(*shape, 3, 3),
                         torch.tensor([half, half, _GROUND_GRID]).expand(*shape, 3),
                         torch.tensor(_COLOURS["ground"]).expand(*shape, 4))
         blocks.append((ground, torch.ones(shape, dtype=torch.bool)))

@@ -6,16 +6,20 @@ maps geom/body-frame vectors to the world frame (``v_world = R @ v_body``, MuJoC
 ``geom_xmat``/``xmat`` reshaped to 3x3). ``quat_rotate(q, v)`` equals ``quat_to_matrix(q) @ v``.
 The test suite checks each one against ``mujoco.mju_*``.
 
-:class:`GeomType` is the one list of geom codes: MuJoCo's ``mjtGeom`` values (a test checks them
-against ``mujoco``) plus ``NONE`` (-1, ``GEOM_NONE``), the project's marker for padding/disabled
-slots in the padded geom tensors. It is deliberately not ``mujoco.mjtGeom.mjGEOM_NONE`` (1001): a
-negative code can never be mistaken for a real geom type.
+:class:`GeomType` is the one owner of the geom codes: MuJoCo's ``mjtGeom`` values, read from
+``mujoco.mjtGeom`` itself, plus ``NONE`` (-1, ``GEOM_NONE``), the project's marker for
+padding/disabled slots in the padded geom tensors. It is deliberately not
+``mujoco.mjtGeom.mjGEOM_NONE`` (1001): a negative code can never be mistaken for a real geom type.
+:data:`ANALYTIC_GEOMS` beside it lists the types cast exactly (everything else a scene holds is
+triangles). Warp kernels compare against the members directly (``gt == GeomType.SPHERE``), as MuJoCo
+Warp does; Warp folds them into the generated code.
 """
 
 from __future__ import annotations
 
 import enum
 
+import mujoco
 import torch
 
 
@@ -23,18 +27,24 @@ class GeomType(enum.IntEnum):
     """Geom type codes of the scene tensors (``geom_type``): MuJoCo's ``mjtGeom``, and NONE."""
 
     NONE = -1
-    PLANE = 0
-    HFIELD = 1
-    SPHERE = 2
-    CAPSULE = 3
-    ELLIPSOID = 4
-    CYLINDER = 5
-    BOX = 6
-    MESH = 7
+    PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+    HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+    SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
+    CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+    ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
+    CYLINDER = int(mujoco.mjtGeom.mjGEOM_CYLINDER)
+    BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+    MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
 
 
 GEOM_NONE = int(GeomType.NONE)
 """Padding / disabled slot (``GeomType.NONE``)."""
+
+ANALYTIC_GEOMS: tuple[GeomType, ...] = (GeomType.PLANE, GeomType.SPHERE, GeomType.CAPSULE,
+                                        GeomType.ELLIPSOID, GeomType.CYLINDER, GeomType.BOX)
+"""The geom types a scene's geom tensors hold and the kernels cast exactly, in code order. The
+solid ones (all but PLANE) are the contiguous range ``SPHERE..BOX``, which the kernels test with
+two comparisons; meshes and height fields become triangles."""
 
 
 def _check_last_dim(name: str, t: torch.Tensor, size: int) -> None:

@@ -26,6 +26,7 @@ import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .depth_codec import depth_to_uint8
 from .registration import ENV_ID, register_envs
 
 __all__ = ["ENV_ID", "ForestNavGymEnv", "ForestNavVectorEnv", "register_envs"]
@@ -105,7 +106,7 @@ class ForestNavGymEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self._td is None:
             return None
-        grey = (self._td["depth"][0, -1].clamp(0, 1) * 255).to(torch.uint8).cpu().numpy()
+        grey = depth_to_uint8(self._td["depth"][0, -1]).cpu().numpy()
         return np.repeat(grey[..., None], 3, axis=-1)
 
     def close(self):

@@ -16,14 +16,10 @@ import os
 import mujoco
 import numpy as np
 
-from .geometry import GeomType
+from .geometry import ANALYTIC_GEOMS, GeomType
 from .tessellate import hfield_triangles
 
-_ANALYTIC = {int(g) for g in (GeomType.PLANE, GeomType.SPHERE, GeomType.CAPSULE, GeomType.ELLIPSOID,
-                               GeomType.CYLINDER, GeomType.BOX)}
-_MESH = int(GeomType.MESH)
-_HFIELD = int(GeomType.HFIELD)
-SUPPORTED = sorted(_ANALYTIC | {_MESH, _HFIELD})
+SUPPORTED = sorted(int(g) for g in (*ANALYTIC_GEOMS, GeomType.MESH, GeomType.HFIELD))
 
 
 class UnsupportedGeomError(ValueError):
@@ -66,16 +62,16 @@ def extract_model_geoms(model: mujoco.MjModel, geomgroup=None) -> dict[str, np.n
         code = int(model.geom_type[g])
         pos = data.geom_xpos[g]
         rot = data.geom_xmat[g].reshape(3, 3)
-        if code in _ANALYTIC:
+        if code in ANALYTIC_GEOMS:
             keep.append(g)
-        elif code == _MESH:
+        elif code == GeomType.MESH:
             mid = int(model.geom_dataid[g])
             v0, nv = int(model.mesh_vertadr[mid]), int(model.mesh_vertnum[mid])
             f0, nf = int(model.mesh_faceadr[mid]), int(model.mesh_facenum[mid])
             verts = model.mesh_vert[v0:v0 + nv].astype(np.float64)
             faces = model.mesh_face[f0:f0 + nf]
             tris.append(pos + verts[faces] @ rot.T)
-        elif code == _HFIELD:
+        elif code == GeomType.HFIELD:
             hid = int(model.geom_dataid[g])
             nrow, ncol = int(model.hfield_nrow[hid]), int(model.hfield_ncol[hid])
             adr = int(model.hfield_adr[hid])

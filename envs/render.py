@@ -37,34 +37,35 @@ from .geometry import GeomType
 
 
 
-def _init_warp_quietly() -> None:
-    """``wp.init()`` with no banner, module-load lines or the native library's "no CUDA driver"
-    warning on a CPU machine (printed by C code, hence the file-descriptor redirect)."""
-    wp.config.log_level = wp.LOG_ERROR
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            wp.init()
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+_warp_ready = False
 
 
-if not os.environ.get("SACFAE_VERBOSE"):  # quiet unless asked (the command lines' --verbose)
-    _init_warp_quietly()
+def init_warp() -> None:
+    """Initialise Warp once, on first use (never at import: importing this module for its kernels
+    or launchers has no side effect). Quiet unless ``SACFAE_VERBOSE`` is set (the command lines'
+    ``--verbose``): no banner, module-load lines or the native library's "no CUDA driver" warning
+    on a CPU machine (printed by C code, hence the file-descriptor redirect). Idempotent."""
+    global _warp_ready
+    if _warp_ready:
+        return
+    if os.environ.get("SACFAE_VERBOSE"):
+        wp.init()
+    else:
+        wp.config.log_level = wp.LOG_ERROR
+        saved = os.dup(2)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 2)
+                wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+    _warp_ready = True
 
-# Geom codes as plain ints for the kernels (Warp folds them into the code); their owner is
-# geometry.GeomType. Padding slots carry GEOM_NONE (-1), which every kernel skips because it is
-# below GEOM_PLANE / outside [GEOM_SPHERE, GEOM_BOX].
-GEOM_PLANE = int(GeomType.PLANE)
-GEOM_HFIELD = int(GeomType.HFIELD)
-GEOM_SPHERE = int(GeomType.SPHERE)
-GEOM_CAPSULE = int(GeomType.CAPSULE)
-GEOM_ELLIPSOID = int(GeomType.ELLIPSOID)
-GEOM_CYLINDER = int(GeomType.CYLINDER)
-GEOM_BOX = int(GeomType.BOX)
-GEOM_MESH = int(GeomType.MESH)
+
+# Geom codes: the kernels compare against geometry.GeomType's members as they are (Warp folds them
+# into the code). Padding slots carry GeomType.NONE (-1), which every kernel skips because it is
+# below PLANE / outside [SPHERE, BOX].
 
 # Rays whose quadratic discriminant or direction component is below this miss (MuJoCo: mjMINVAL).
 _MINVAL = wp.constant(1.0e-12)
@@ -197,17 +198,17 @@ def ray_geom(gtype: int, pos: wp.vec3, rot: wp.mat33, size: wp.vec3, o: wp.vec3,
     rt = wp.transpose(rot)
     lp = rt * (o - pos)
     lv = rt * d
-    if gtype == GEOM_SPHERE:
+    if gtype == GeomType.SPHERE:
         return ray_sphere(lp, lv, size[0])
-    if gtype == GEOM_CAPSULE:
+    if gtype == GeomType.CAPSULE:
         return ray_capsule(lp, lv, size)
-    if gtype == GEOM_ELLIPSOID:
+    if gtype == GeomType.ELLIPSOID:
         return ray_ellipsoid(lp, lv, size)
-    if gtype == GEOM_CYLINDER:
+    if gtype == GeomType.CYLINDER:
         return ray_cylinder(lp, lv, size)
-    if gtype == GEOM_BOX:
+    if gtype == GeomType.BOX:
         return ray_box(lp, lv, size)
-    if gtype == GEOM_PLANE:
+    if gtype == GeomType.PLANE:
         return ray_plane(lp, lv, size)
     return -1.0
 
@@ -258,7 +259,7 @@ def trace_planes(
     for k in range(plane_idx.shape[1]):
         g = plane_idx[env, k]
         if g >= 0:
-            t = ray_geom(GEOM_PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
+            t = ray_geom(GeomType.PLANE, geom_pos[g], geom_rot[g], geom_size[g], o, d)
             if t >= 0.0 and t < best:
                 best = t
     return best
@@ -281,7 +282,7 @@ def trace_bvh(
     i = int(0)
     while wp.bvh_query_next(query, i, best):
         gt = geom_type[i]
-        if gt >= GEOM_SPHERE and gt <= GEOM_BOX:
+        if gt >= GeomType.SPHERE and gt <= GeomType.BOX:
             t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
             if t >= 0.0 and t < best:
                 best = t

@@ -28,16 +28,14 @@ import warp as wp
 
 from . import render
 from .clearance import launch_clearance
-from .geometry import GEOM_NONE
+from .geometry import ANALYTIC_GEOMS, GEOM_NONE, GeomType
 from .mujoco_import import UnsupportedGeomError, extract_model_geoms, load_model
 
 __all__ = ["GEOM_NONE", "Scene", "UnsupportedGeomError"]
 
-_ANALYTIC = (render.GEOM_PLANE, render.GEOM_SPHERE, render.GEOM_CAPSULE, render.GEOM_ELLIPSOID,
-             render.GEOM_CYLINDER, render.GEOM_BOX)
 # Size entries that must be positive per type (planes: 0 = infinite).
-_SIZE_USED = {render.GEOM_SPHERE: 1, render.GEOM_CAPSULE: 2, render.GEOM_CYLINDER: 2,
-              render.GEOM_ELLIPSOID: 3, render.GEOM_BOX: 3}
+_SIZE_USED = {GeomType.SPHERE: 1, GeomType.CAPSULE: 2, GeomType.CYLINDER: 2,
+              GeomType.ELLIPSOID: 3, GeomType.BOX: 3}
 
 
 _BVH_CONSTRUCTORS = (None, "sah", "median", "lbvh")
@@ -88,16 +86,16 @@ def geom_aabb(geom_type: torch.Tensor, geom_pos: torch.Tensor, geom_rot: torch.T
     axis = geom_rot[..., :, 2].abs()  # world components of the local z axis
     r0 = s[..., :1]
     ext = torch.zeros_like(geom_pos)
-    ext = torch.where((geom_type == render.GEOM_SPHERE)[..., None], r0.expand_as(ext), ext)
-    ext = torch.where((geom_type == render.GEOM_CAPSULE)[..., None], axis * s[..., 1:2] + r0, ext)
+    ext = torch.where((geom_type == GeomType.SPHERE)[..., None], r0.expand_as(ext), ext)
+    ext = torch.where((geom_type == GeomType.CAPSULE)[..., None], axis * s[..., 1:2] + r0, ext)
     cyl = axis * s[..., 1:2] + r0 * (1.0 - axis * axis).clamp_min(0.0).sqrt()
-    ext = torch.where((geom_type == render.GEOM_CYLINDER)[..., None], cyl, ext)
+    ext = torch.where((geom_type == GeomType.CYLINDER)[..., None], cyl, ext)
     box = (geom_rot.abs() * s[..., None, :]).sum(-1)
-    ext = torch.where((geom_type == render.GEOM_BOX)[..., None], box, ext)
+    ext = torch.where((geom_type == GeomType.BOX)[..., None], box, ext)
     ell = ((geom_rot * s[..., None, :]) ** 2).sum(-1).sqrt()
-    ext = torch.where((geom_type == render.GEOM_ELLIPSOID)[..., None], ell, ext)
+    ext = torch.where((geom_type == GeomType.ELLIPSOID)[..., None], ell, ext)
     ext = ext * (1.0 + 1e-5) + 1e-6  # float round-off must never cull a true hit
-    in_bvh = (geom_type >= render.GEOM_SPHERE) & (geom_type <= render.GEOM_BOX)
+    in_bvh = (geom_type >= GeomType.SPHERE) & (geom_type <= GeomType.BOX)
     count = in_bvh.sum(1, keepdim=True).clamp_min(1)
     anchor = (geom_pos * in_bvh[..., None]).sum(1, keepdim=True) / count[..., None]
     centre = torch.where(in_bvh[..., None], geom_pos, anchor.expand_as(geom_pos))
@@ -130,7 +128,7 @@ class Scene:
         self.num_envs = types.shape[0]
         self.geom_type, self.geom_pos, self.geom_rot, self.geom_size, self.geom_rgba = types, pos, rot, size, rgba
         self.triangles, self.triangle_env = self._check_triangles(triangles)
-        wp.init()  # idempotent; Warp must be up before its devices are named
+        render.init_warp()  # idempotent; Warp must be up before its devices are named
         self._wp_device = wp.device_from_torch(self.device)
         self._build()
 
@@ -235,13 +233,13 @@ class Scene:
                                  f"got {tuple(out[name].shape)}")
         if "geom_rgba" not in out:
             out["geom_rgba"] = torch.ones(N, G, 4, device=dev)
-        allowed = torch.tensor((GEOM_NONE, *_ANALYTIC), device=dev, dtype=torch.int32)
+        allowed = torch.tensor((GEOM_NONE, *ANALYTIC_GEOMS), device=dev, dtype=torch.int32)
         bad = ~torch.isin(types, allowed)
         if bad.any():
             e, g = (int(v) for v in torch.nonzero(bad)[0])
             raise UnsupportedGeomError(
                 f"geom {g} of env {e} has type {int(types[e, g])}; analytic geom tensors accept "
-                f"{GEOM_NONE} (GEOM_NONE) and {', '.join(f'{c} ({mujoco.mjtGeom(c).name})' for c in _ANALYTIC)}; "
+                f"{GEOM_NONE} (GEOM_NONE) and {', '.join(f'{int(c)} ({mujoco.mjtGeom(int(c)).name})' for c in ANALYTIC_GEOMS)}; "
                 f"pass meshes and height fields as triangles")
         used = types != GEOM_NONE
         for name in ("geom_pos", "geom_rot", "geom_size"):
@@ -282,7 +280,7 @@ class Scene:
     def _plane_index(self) -> torch.Tensor:
         """(N, P) flat indices (env * G + g) of each env's planes, -1 padded, P >= 1."""
         N, G = self.geom_type.shape
-        is_plane = self.geom_type == render.GEOM_PLANE
+        is_plane = self.geom_type == GeomType.PLANE
         count = is_plane.sum(1, keepdim=True)
         P = max(1, int(count.max()))
         order = torch.argsort((~is_plane).to(torch.int8), dim=1, stable=True)[:, :P]

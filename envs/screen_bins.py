@@ -38,6 +38,7 @@ from __future__ import annotations
 import warp as wp
 
 from . import render
+from .geometry import GeomType
 
 # Near side of the depth slab the AABBs are clipped to (metres along the optical axis); geoms
 # within ZMIN_EPS·|d|max of the camera are listed in every tile instead.
@@ -75,7 +76,7 @@ def bin_geoms_kernel(
     geom_tiles[i] = wp.vec4i(1, 1, 0, 0)
     geom_zmin[i] = far
     gt = geom_type[i]
-    if gt < render.GEOM_SPHERE or gt > render.GEOM_BOX:
+    if gt < GeomType.SPHERE or gt > GeomType.BOX:
         return
     q = wp.normalize(wp.quat(cam_quat[env][1], cam_quat[env][2], cam_quat[env][3], cam_quat[env][0]))
     o = cam_pos[env]

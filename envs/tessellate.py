@@ -17,7 +17,7 @@ import math
 import numpy as np
 import torch
 
-from .render import GEOM_BOX, GEOM_CAPSULE, GEOM_CYLINDER, GEOM_ELLIPSOID, GEOM_SPHERE
+from .geometry import GeomType
 
 
 def hfield_triangles(size, nrow: int, ncol: int, data) -> np.ndarray:
@@ -95,8 +95,8 @@ def primitive_triangles(geom_type: torch.Tensor, geom_pos: torch.Tensor, geom_ro
     sphere = _uv_sphere(2 * max(1, segments // 4), segments)  # even: a ring on the equator
     cyl = _unit_cylinder(segments)
     capsule = torch.cat([sphere, cyl[: 2 * segments]])  # hemispheres + the round side
-    templates = {GEOM_SPHERE: sphere, GEOM_ELLIPSOID: sphere, GEOM_CAPSULE: capsule,
-                 GEOM_CYLINDER: _unit_cylinder(segments), GEOM_BOX: _unit_box()}
+    templates = {GeomType.SPHERE: sphere, GeomType.ELLIPSOID: sphere, GeomType.CAPSULE: capsule,
+                 GeomType.CYLINDER: _unit_cylinder(segments), GeomType.BOX: _unit_box()}
     out_tris, out_idx = [], []
     for code, tmpl in templates.items():
         idx = torch.nonzero(geom_type == code).flatten()
@@ -104,11 +104,11 @@ def primitive_triangles(geom_type: torch.Tensor, geom_pos: torch.Tensor, geom_ro
             continue
         t = tmpl.to(dev, torch.float32)[None]  # (1, K, 3, 3)
         s = geom_size[idx].float()[:, None, None, :]  # (M, 1, 1, 3)
-        if code in (GEOM_SPHERE,):
+        if code == GeomType.SPHERE:
             local = t * s[..., :1]
-        elif code in (GEOM_ELLIPSOID, GEOM_BOX):
+        elif code in (GeomType.ELLIPSOID, GeomType.BOX):
             local = t * s
-        elif code == GEOM_CYLINDER:
+        elif code == GeomType.CYLINDER:
             local = t * torch.cat([s[..., :1], s[..., :1], s[..., 1:2]], -1)
         else:  # capsule: each hemisphere triangle moves by ±size[1] along z, the side stretches
             n_sph = sphere.shape[0]

@@ -15,6 +15,7 @@ import argparse
 
 import torch
 
+from sacfae.envs.nav_config import CameraConfig
 from sacfae.modules import make_actor, make_critic, make_decoder, make_encoder
 from sacfae.modules.export import measure_latency
 from torchrl.data import Bounded
@@ -34,7 +35,9 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16])
     p.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
-    p.add_argument("--in-shape", type=int, nargs=3, default=[4, 120, 160], metavar=("C", "H", "W"))
+    cam = CameraConfig()
+    p.add_argument("--in-shape", type=int, nargs=3, default=[cam.frame_stack, cam.height, cam.width],
+                   metavar=("C", "H", "W"))
     p.add_argument("--feature-dim", type=int, default=384)
     p.add_argument("--state-dim", type=int, default=9)
     p.add_argument("--warmup", type=int, default=3)

@@ -40,8 +40,8 @@ import warp as wp
 
 from sacfae.envs import CameraConfig, DepthCamera, Scene
 from sacfae.envs.forest import ForestConfig
-from sacfae.envs.geometry import quat_to_matrix
-from sacfae.envs.render import GEOM_PLANE, camera_ray, pixel_of, ray_geom, thread_tile
+from sacfae.envs.geometry import GeomType, quat_to_matrix
+from sacfae.envs.render import camera_ray, init_warp, pixel_of, ray_geom, thread_tile
 from sacfae.envs.tessellate import primitive_triangles
 
 
@@ -92,7 +92,7 @@ def brute_depth_kernel(
     for g in range(num_geoms):
         i = env * num_geoms + g
         gt = geom_type[i]
-        if gt >= GEOM_PLANE:
+        if gt >= GeomType.PLANE:
             t = ray_geom(gt, geom_pos[i], geom_rot[i], geom_size[i], o, d)
             if t >= 0.0 and t < best:
                 best = t
@@ -200,8 +200,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                         help="skip the mesh baseline above this many envs (4096 wild forests as triangle meshes "
                              "exceeded an H100's 80 GB)")
     parser.add_argument("--mujoco-sample", type=int, default=16, help="envs timed with mj_multiRay (first k)")
-    parser.add_argument("--width", type=int, default=160)
-    parser.add_argument("--height", type=int, default=120)
+    parser.add_argument("--width", type=int, default=CameraConfig().width)
+    parser.add_argument("--height", type=int, default=CameraConfig().height)
     parser.add_argument("--csv", default=None)
     parser.add_argument("--timer", choices=("wall", "cpu"), default="wall",
                         help="cpu: process CPU time (CPU device only; fair per-core numbers on a shared machine)")
@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         if device.type != "cpu":
             parser.error("--timer cpu needs --device cpu (GPU work does not show in process time)")
         clock = time.process_time
-    wp.init()
+    init_warp()
     wp_device = wp.device_from_torch(device)
     default_envs = "1,4,16" if device.type == "cpu" else "1,64,256,1024,4096"
     env_counts = [int(n) for n in (args.num_envs or default_envs).split(",")]

@@ -25,6 +25,8 @@ from tensordict import TensorDict
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from sacfae.envs.dynamics import DynamicsConfig
+from sacfae.envs.nav_config import CameraConfig
 from sacfae.modules import ENCODERS, make_actor, make_detach_module, make_encoder_module
 from sacfae.modules.export import (
     EXPORT_FORMATS,
@@ -48,7 +50,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--output", type=Path, default=Path("runs/export"), help="folder for policy.pt / policy.onnx")
     p.add_argument("--formats", nargs="+", default=None, choices=EXPORT_FORMATS,
                    help="default: torchscript, and onnx when the export extra is installed")
-    p.add_argument("--in-shape", type=int, nargs=3, default=[4, 120, 160], metavar=("C", "H", "W"))
+    cam = CameraConfig()
+    p.add_argument("--in-shape", type=int, nargs=3, default=[cam.frame_stack, cam.height, cam.width],
+                   metavar=("C", "H", "W"))
     p.add_argument("--state-dim", type=int, default=9)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--repeats", type=int, default=200)
@@ -76,9 +80,9 @@ def _modules(args):
     in_shape = tuple(args.in_shape)
     kw = {"variant": args.variant} if args.variant else {}
     encoder = make_encoder_module(args.encoder, in_shape, **kw)
-    # docs/DESIGN.md §3 command ranges for k = 1: vx, vy, vz [m/s], yaw rate [rad/s]
-    spec = Bounded(low=torch.tensor([-0.6, -2.0, -2.0, -1.6]),
-                   high=torch.tensor([3.0, 2.0, 2.0, 1.6]), shape=(4,))
+    # The default command ranges (docs/DESIGN.md §3): vx, vy, vz [m/s], yaw rate [rad/s]
+    (vx_lo, vx_hi), vy, vz, yaw = DynamicsConfig().command_limits()
+    spec = Bounded(low=torch.tensor([vx_lo, -vy, -vz, -yaw]), high=torch.tensor([vx_hi, vy, vz, yaw]), shape=(4,))
     actor = make_actor(encoder.module.net.feature_dim, args.state_dim, spec)
     with torch.no_grad():  # give BatchNorm non-trivial running statistics
         encoder(TensorDict({"depth": torch.rand(16, *in_shape)}, [16]))

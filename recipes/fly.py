@@ -30,6 +30,7 @@ from matplotlib.patches import Circle
 
 from sacfae.cli import check_device, quiet_libraries
 from sacfae.envs.config_tree import ConfigError, override
+from sacfae.envs.depth_codec import uint8_to_depth
 from sacfae.envs.footprint import footprints
 from sacfae.envs.navigation import ForestNavEnv
 from sacfae.envs.nav_config import NavConfig
@@ -146,7 +147,7 @@ def main(argv=None) -> None:
     plt.close(fig)
 
     # One GIF frame per camera frame (every depth_period control steps), in metres.
-    depth_m = flight.depth.astype(np.float32) / 255.0 * cfg.camera.far
+    depth_m = uint8_to_depth(flight.depth, cfg.camera.far)
     steps = [t for t in range(len(depth_m)) if (t + 1) % cfg.camera.depth_period == 0] or [len(depth_m) - 1]
     fig, (ax_map, ax_depth) = plt.subplots(1, 2, figsize=(10.5, 4.6), gridspec_kw={"width_ratios": [1, 1.25]},
                                            layout="constrained")

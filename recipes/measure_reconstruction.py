@@ -25,11 +25,13 @@ import time
 
 import torch
 
-from sacfae.envs import CameraConfig, DepthCamera, Scene
+from sacfae.envs import CameraConfig, DepthCamera, DynamicsConfig, Scene
 from sacfae.modules import make_decoder, make_encoder
 
 MODELS = {"fae": ("fae", {}), "fae-release": ("fae", {"variant": "release"}), "rae": ("rae", {})}
-FRAMES, FRAME_DT = 4, 0.1  # 4-frame stack, depth frames at 10 Hz (docs/DESIGN.md §2)
+CAMERA = CameraConfig()
+# The env's frame stack and camera period (4 frames at 10 Hz, docs/DESIGN.md §2)
+FRAMES, FRAME_DT = CAMERA.frame_stack, CAMERA.depth_period * DynamicsConfig().dt
 
 
 def parse_args() -> argparse.Namespace:
@@ -44,7 +46,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--lr", type=float, default=1e-3, help="SAC-AE's autoencoder learning rate")
     p.add_argument("--feature-dim", type=int, default=384)
-    p.add_argument("--far", type=float, default=15.0)
+    p.add_argument("--far", type=float, default=CAMERA.far)
     p.add_argument("--seed", type=int, default=0)
     return p.parse_args()
 

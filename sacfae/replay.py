@@ -51,12 +51,14 @@ class QuantizeDepth(Transform):
 
     def _inv_apply_transform(self, depth: torch.Tensor) -> torch.Tensor:
         if self.storage_dtype == torch.uint8:
-            return depth.clamp(0.0, 1.0).mul(255.0).round_().to(torch.uint8)
+            from .envs.depth_codec import depth_to_uint8
+            return depth_to_uint8(depth)
         return depth.to(self.storage_dtype)
 
     def _apply_transform(self, stored: torch.Tensor) -> torch.Tensor:
         if stored.dtype == torch.uint8:
-            return stored.to(torch.float32).div_(255.0)
+            from .envs.depth_codec import uint8_to_depth
+            return uint8_to_depth(stored)
         return stored.to(torch.float32)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

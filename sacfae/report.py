@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .envs.depth_codec import uint8_to_depth
 from .envs.footprint import footprints
 from .metrics import Estimate, SceneMetrics
 from .plotting import OUTCOME_COLOURS, pyplot, write_depth_gif
@@ -121,7 +122,7 @@ def write_gif(episode: Episode, path: Path, near: float, far: float, dt: float) 
     starts = np.flatnonzero(new)
     repeats = np.diff(np.r_[starts, len(frames)])
     durations = [int(round(r * dt * 1000)) for r in repeats]
-    metres = frames[starts].astype(np.float32) / 255.0 * far
+    metres = uint8_to_depth(frames[starts], far)
     return write_depth_gif(metres, path, near, far, durations,
                            title=f"{episode.scene} #{episode.index}: {episode.outcome}")
 

@@ -36,7 +36,7 @@ class Episode:
     forest: dict[str, np.ndarray] | None = None
     """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
     depth: np.ndarray | None = None
-    """Newest depth frame per control step ``(T, H, W)`` uint8 (0 = near, 255 = far), if recorded."""
+    """Newest depth frame per control step ``(T, H, W)`` uint8 (``sacfae.envs.depth_codec``: 255 = far), if recorded."""
 
     @property
     def outcome(self) -> str:

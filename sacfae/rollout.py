@@ -19,9 +19,10 @@ import numpy as np
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from .envs.depth_codec import depth_to_uint8
 from .envs.navigation import EPISODE_KEYS
 
-__all__ = ["Flight", "PolicyError", "fly_wave", "depth_to_uint8"]
+__all__ = ["Flight", "PolicyError", "fly_wave"]
 
 
 class PolicyError(ValueError):
@@ -41,7 +42,7 @@ class Flight:
     trajectory: np.ndarray | None = None
     """World positions ``(T + 1, 3)``, the start included, if recorded."""
     depth: np.ndarray | None = None
-    """Newest depth frame per control step ``(T, H, W)`` uint8 (:func:`depth_to_uint8`), if recorded."""
+    """Newest depth frame per control step ``(T, H, W)`` uint8 (``sacfae.envs.depth_codec``), if recorded."""
     forest: dict[str, np.ndarray] | None = None
     """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
 
@@ -51,11 +52,6 @@ class Flight:
             if self.stats[name] >= 0.5:
                 return name
         return "unknown"
-
-
-def depth_to_uint8(depth: torch.Tensor) -> np.ndarray:
-    """Normalised depth (depth / far in [0, 1]) -> uint8 0..255 (0 = near, 255 = far)."""
-    return (depth.clamp(0, 1) * 255).round().to(torch.uint8).cpu().numpy()
 
 
 def _forest(env, slot: int) -> dict[str, np.ndarray]:
@@ -68,12 +64,13 @@ def _forest(env, slot: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_action(td, num_envs: int) -> None:
+def _check_action(td, expected: tuple[int, ...]) -> None:
     action = td.get("action", None)
     if action is None:
         raise PolicyError(f"the policy did not write 'action'; it returned keys {list(td.keys())}")
-    if tuple(action.shape) != (num_envs, 4):
-        raise PolicyError(f"the policy's action has shape {tuple(action.shape)}; the env expects ({num_envs}, 4)")
+    if tuple(action.shape) != expected:
+        raise PolicyError(f"the policy's action has shape {tuple(action.shape)}; the env expects {expected} "
+                          "(its action_spec)")
     if not torch.isfinite(action).all():
         raise PolicyError("the policy produced a non-finite action (NaN or inf)")
 
@@ -121,7 +118,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                 except (RuntimeError, ValueError, KeyError) as exc:  # shapes / keys of another env
                     raise PolicyError(f"the policy cannot act on this env's observations (depth "
                                       f"{tuple(td['depth'].shape)}, state {tuple(td['state'].shape)}): {exc}") from exc
-                _check_action(td, n)
+                _check_action(td, tuple(env.action_spec.shape))
             else:
                 td = policy(td)
             td = env.step(td)
@@ -134,7 +131,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                 for s in live:
                     paths[s].append(position[s].copy())
             if frames:
-                newest = depth_to_uint8(nxt.get("depth")[:, -1])
+                newest = depth_to_uint8(nxt.get("depth")[:, -1]).cpu().numpy()
                 for s in live:
                     if s in frames:
                         frames[s].append(newest[s])

@@ -158,3 +158,23 @@ def test_geom_type_codes_are_mujocos():
         if code is not GeomType.NONE:
             assert int(getattr(mujoco.mjtGeom, f"mjGEOM_{code.name}")) == int(code), code
     assert GEOM_NONE == GeomType.NONE == -1
+
+
+def test_analytic_geoms_sit_beside_geom_type_and_the_solid_ones_are_contiguous():
+    from sacfae.envs.geometry import ANALYTIC_GEOMS, GeomType
+
+    assert GeomType.PLANE in ANALYTIC_GEOMS and GeomType.MESH not in ANALYTIC_GEOMS
+    assert GeomType.HFIELD not in ANALYTIC_GEOMS
+    # The kernels test "solid analytic" as SPHERE <= t <= BOX: that must be exactly the set.
+    solid = {int(g) for g in ANALYTIC_GEOMS if g != GeomType.PLANE}
+    assert solid == set(range(int(GeomType.SPHERE), int(GeomType.BOX) + 1))
+
+
+def test_importing_the_env_package_initialises_no_warp():
+    import subprocess
+    import sys
+
+    code = ("import sacfae.envs.render, sacfae.envs.scene, sacfae.envs.navigation, sacfae.envs.geometry;"
+            "import sacfae.envs.render as r; print(r._warp_ready)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

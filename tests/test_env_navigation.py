@@ -7,6 +7,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from sacfae.envs import ForestNavEnv
+from sacfae.envs.geometry import GeomType
 from sacfae.envs.nav_config import TaskConfig, nav_config
 from sacfae.envs.navigation import EPISODE_KEYS
 from sacfae.envs.rewards import REWARD_TERMS
@@ -75,7 +76,7 @@ def test_crash_on_obstacle_clearance():
     env = ForestNavEnv(num_envs=1, seed=0, preset="oracle", forest={"density": "simple"})
     td = env.reset()
     scene = env.scene
-    trunks = (scene.geom_type[0] == 5).nonzero().squeeze(1)  # mjGEOM_CYLINDER
+    trunks = (scene.geom_type[0] == GeomType.CYLINDER).nonzero().squeeze(1)
     g = int(trunks[0])
     centre, radius = scene.geom_pos[0, g], float(scene.geom_size[0, g, 0])
     env._state["drone"].pos[0, :2] = centre[:2] + torch.tensor([radius + 0.2, 0.0])

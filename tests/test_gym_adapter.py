@@ -73,3 +73,12 @@ def test_vector_env_next_step_autoreset():
     assert not (term | trunc).any() and (rewards == 0).all()
     np.testing.assert_allclose(infos["episode"]["length"], 0.0)
     np.testing.assert_allclose(np.linalg.norm(obs["state"][:, :3], axis=1), 20.0, rtol=1e-5)
+
+
+def test_render_rounds_depth_to_uint8_like_every_other_consumer():
+    frame = ForestNavGymEnv(render_mode="rgb_array", forest={"density": 0.0})
+    obs, _ = frame.reset(seed=0)
+    grey = frame.render()[..., 0]
+    scaled = np.clip(obs["depth"][-1], 0.0, 1.0) * np.float32(255.0)
+    np.testing.assert_array_equal(grey, np.round(scaled).astype(np.uint8))
+    assert (np.floor(scaled) != np.round(scaled)).any()  # truncation would have differed here
