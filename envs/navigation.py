@@ -37,8 +37,9 @@ safety_distance``, the altitude leaves [min_altitude, max_altitude] or |x|, |y| 
 half extent + boundary_margin (a crash that is also within the success radius counts as a crash);
 timeout (truncated only) at ``max_steps``.
 
-Read-only views for recorders and plots: ``env.drone`` (DroneState: pos, vel, acc, yaw, ...),
-``env.goal`` (N, 3), ``env.camera_quat`` (N, 4), ``env.scene`` (geometry), ``env.config``.
+Views for recorders, plots and tests: ``env.sim_state`` (the live per-env state), ``env.drone``
+(DroneState: pos, vel, acc, yaw, ...), ``env.goal`` (N, 3), ``env.camera_quat`` (N, 4), ``env.scene``
+(geometry), ``env.config``.
 
 Host syncs: the step path has none except the action check (``validate_actions``, on by
 default). Partial resets are masked tensor ops; only forest regeneration
@@ -132,6 +133,15 @@ class ForestNavEnv(EnvBase):
         """World goal positions ``(N, 3)`` of the current episodes."""
         self._require_reset()
         return self._state["goal"]
+
+    @property
+    def sim_state(self) -> dict:
+        """The live per-env simulation state: ``drone`` (DroneState), ``goal`` (N, 3), ``stack``
+        (N, frames, H, W), ``start_dist``, ``dist``, ``path``, ``max_speed``, ``ret`` (N,) and
+        ``steps`` (N,) int64. These are the env's own tensors, not copies: writing into one (as the
+        tests do, to put a drone beside a trunk) changes the simulation. Replaced by each reset."""
+        self._require_reset()
+        return self._state
 
     @property
     def state_scale(self) -> torch.Tensor:

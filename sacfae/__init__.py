@@ -13,6 +13,7 @@ a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy i
                    acting policy from a config and the env's specs
     collect.py     batched collection from N envs into the replay (Algorithm 1's inner loop)
     collect_ray.py the same rounds with the envs in Ray workers (``collect.backend=ray``)
+    compat.py      the only use of library internals, each guarded and explained (no public way yet)
     replay.py      on-device replay of 25,600 transitions in a memory-conscious layout
     loss.py        SACFAELoss: TorchRL's SACLoss with the encoder kept outside it (critic and
                    reconstruction train it, the actor reads a detached latent), two soft-update

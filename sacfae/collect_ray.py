@@ -30,6 +30,7 @@ import torch
 from torchrl.envs.utils import ExplorationType
 
 from .collect import STORED_KEYS, RoundStats, episode_records
+from .compat import extend_ray_weight_sync_timeout
 
 __all__ = ["WORKER_SEED_STRIDE", "EnvFactory", "RayBatchCollector"]
 
@@ -42,23 +43,8 @@ ENDLESS = 2 ** 62
 """``total_frames`` of the RayCollector: the trainer decides when collection ends (TorchRL 0.15's
 sync iterator stops at once on its documented ``-1``)."""
 WEIGHT_SYNC_RENDEZVOUS = 600
-"""Seconds the first weight sync may wait for the workers (see ``_allow_slow_worker_starts``)."""
-
-
-def _allow_slow_worker_starts() -> None:
-    """TorchRL's Ray weight sync rendezvous (Gloo, through a small Ray actor it starts) waits 60 s;
-    on a small shared machine a fresh Ray worker alone can take longer to import torch (15-45 s
-    measured on the 2-core dev machine under load), and the first sync then times out. Give it
-    ``WEIGHT_SYNC_RENDEZVOUS``; a TorchRL without this module constant is left as it is."""
-    from datetime import timedelta
-
-    try:
-        from torchrl.weight_update import _ray as ray_sync
-    except ImportError:  # pragma: no cover
-        return
-    limit = timedelta(seconds=WEIGHT_SYNC_RENDEZVOUS)
-    if getattr(ray_sync, "_DIST_TIMEOUT", limit) < limit:
-        ray_sync._DIST_TIMEOUT = limit
+"""Seconds the first weight sync may wait for the workers (``sacfae.compat.extend_ray_weight_sync_timeout``:
+a fresh Ray worker on a small shared machine can take longer than TorchRL's 60 s to import torch)."""
 
 
 class EnvFactory:
@@ -100,7 +86,7 @@ class RayBatchCollector:
         factories = [EnvFactory(rc.num_envs, cfg.env, rc.worker_device, cfg.seed + WORKER_SEED_STRIDE * (i + 1))
                      for i in range(rc.workers)]
         gpus = 1 if rc.worker_device.startswith("cuda") else 0
-        _allow_slow_worker_starts()
+        extend_ray_weight_sync_timeout(WEIGHT_SYNC_RENDEZVOUS)
         was_training = policy.training
         policy.eval()  # the copies act with BatchNorm's running statistics
         self.collector = RayCollector(

@@ -90,10 +90,10 @@ def make_replay(
 
 def bytes_per_transition(replay: TensorDictReplayBuffer) -> int:
     """Bytes one stored transition occupies, measured from the allocated storage."""
-    storage = replay._storage
+    storage = replay.storage
     if not storage.initialized:
         raise RuntimeError("the replay's storage is allocated on the first extend(); "
                            "add data before measuring it")
-    total = sum(t.numel() * t.element_size()
-                for t in storage._storage.values(include_nested=True, leaves_only=True))
-    return total // storage.max_size
+    # Every leaf of the storage has the capacity as its leading dim, so one slot is a transition.
+    slot = storage.get(0)
+    return sum(t.numel() * t.element_size() for t in slot.values(include_nested=True, leaves_only=True))

@@ -55,14 +55,14 @@ def test_reset_observation_and_reward_sum():
     torch.testing.assert_close(out["reward"], total)
     torch.testing.assert_close(out["reward_terms", "time"], torch.full((3, 1), -0.005))
     # Flying straight at the goal: progress = 20 * (decrease of distance) / 20.
-    dx = env._state["drone"].pos - torch.tensor([0.0, 0.0, 2.0])
+    dx = env.drone.pos - torch.tensor([0.0, 0.0, 2.0])
     torch.testing.assert_close(out["reward_terms", "progress"][:, 0], dx.norm(dim=-1), atol=1e-4, rtol=0)
 
 
 def test_success_terminates_with_goal_reward():
     env = ForestNavEnv(num_envs=2, seed=0, preset="oracle", forest={"density": 0.0})
     td = env.reset()
-    env._state["goal"][0] = env._state["drone"].pos[0] + torch.tensor([0.5, 0.0, 0.0])
+    env.goal[0] = env.drone.pos[0] + torch.tensor([0.5, 0.0, 0.0])
     out = step(env, td, hover(2))
     assert out["terminated"].squeeze(1).tolist() == [True, False]
     assert out["done"].squeeze(1).tolist() == [True, False]
@@ -79,7 +79,7 @@ def test_crash_on_obstacle_clearance():
     trunks = (scene.geom_type[0] == GeomType.CYLINDER).nonzero().squeeze(1)
     g = int(trunks[0])
     centre, radius = scene.geom_pos[0, g], float(scene.geom_size[0, g, 0])
-    env._state["drone"].pos[0, :2] = centre[:2] + torch.tensor([radius + 0.2, 0.0])
+    env.drone.pos[0, :2] = centre[:2] + torch.tensor([radius + 0.2, 0.0])
     out = step(env, td, hover(1))
     assert out["terminated"].item() and out["episode", "crash"].item() == 1.0
     assert out["reward_terms", "crash"].item() == -20.0
@@ -89,8 +89,8 @@ def test_crash_leaving_flight_volume():
     env = ForestNavEnv(num_envs=3, seed=0, preset="oracle", forest={"density": 0.0})
     td = env.reset()
     limit = env.forest_config.half_extent + env.config.task.boundary_margin
-    env._state["drone"].pos[1, 0] = limit - 0.001  # leaves sideways
-    env._state["drone"].pos[2, 2] = 4.999 # leaves through the ceiling
+    env.drone.pos[1, 0] = limit - 0.001  # leaves sideways
+    env.drone.pos[2, 2] = 4.999 # leaves through the ceiling
     action = hover(3, vx=1.0)
     action[2, 2] = 1.0
     out = step(env, td, action)
@@ -102,7 +102,7 @@ def test_crash_leaving_flight_volume():
         if td["done"].all():
             break
     assert td["episode", "crash"].squeeze(1).tolist() == [1.0, 1.0, 1.0]
-    assert (env._state["drone"].pos[:, 2] < 2.0 * 0.3 + 0.3).all()
+    assert (env.drone.pos[:, 2] < 2.0 * 0.3 + 0.3).all()
 
 
 def test_timeout_truncates_without_terminating():
@@ -119,15 +119,15 @@ def test_timeout_truncates_without_terminating():
 def test_episode_statistics():
     env = ForestNavEnv(num_envs=1, seed=0, preset="oracle", task={"max_steps": 10}, forest={"density": 0.0})
     td = env.reset()
-    positions = [env._state["drone"].pos.clone()]
+    positions = [env.drone.pos.clone()]
     for _ in range(10):
         td = step(env, td, hover(1, vx=1.0))
-        positions.append(env._state["drone"].pos.clone())
+        positions.append(env.drone.pos.clone())
     path = sum((b - a).norm() for a, b in zip(positions, positions[1:]))
     ep = td["episode"]
     torch.testing.assert_close(ep["path_length"].squeeze(), path)
     torch.testing.assert_close(ep["mean_speed"].squeeze(), path / 0.5)
-    torch.testing.assert_close(ep["max_speed"].squeeze(), env._state["drone"].vel.norm())
+    torch.testing.assert_close(ep["max_speed"].squeeze(), env.drone.vel.norm())
     torch.testing.assert_close(ep["start_goal_distance"].squeeze(), torch.tensor(20.0))
     assert ep["length"].item() == 10.0
 
@@ -152,19 +152,19 @@ def test_partial_reset_leaves_other_envs_untouched():
     td = env.reset()
     for _ in range(3):
         td = step(env, td, hover(4, vx=0.5))
-    before = {k: v.clone() for k, v in env._state.items() if isinstance(v, torch.Tensor)}
-    pos_before = env._state["drone"].pos.clone()
+    before = {k: v.clone() for k, v in env.sim_state.items() if isinstance(v, torch.Tensor)}
+    pos_before = env.drone.pos.clone()
     td["_reset"] = torch.tensor([[True], [False], [False], [True]])
     out = env.reset(td)
     keep, reset = [1, 2], [0, 3]
     for key in ("goal", "stack", "dist", "path", "steps"):
-        torch.testing.assert_close(env._state[key][keep], before[key][keep])
-    torch.testing.assert_close(env._state["drone"].pos[keep], pos_before[keep])
+        torch.testing.assert_close(env.sim_state[key][keep], before[key][keep])
+    torch.testing.assert_close(env.drone.pos[keep], pos_before[keep])
     torch.testing.assert_close(out["depth"][keep], td["depth"][keep])
     torch.testing.assert_close(out["state"][keep], td["state"][keep])
-    torch.testing.assert_close(env._state["drone"].pos[reset], torch.tensor([[0.0, 0.0, 2.0]] * 2))
-    assert env._state["steps"][reset].tolist() == [0, 0]
-    goal_r = env._state["goal"][reset]
+    torch.testing.assert_close(env.drone.pos[reset], torch.tensor([[0.0, 0.0, 2.0]] * 2))
+    assert env.sim_state["steps"][reset].tolist() == [0, 0]
+    goal_r = env.goal[reset]
     torch.testing.assert_close(goal_r[:, :2].norm(dim=-1), torch.full((2,), 20.0))
 
 
@@ -178,7 +178,7 @@ def test_regenerate_forest_on_reset_only_for_reset_envs():
     assert torch.equal(after[[0, 2]], before[[0, 2]])
     assert not torch.equal(after[1], before[1])
     # The new forest keeps its obstacles off the new goal.
-    goal = env._state["goal"][1:2]
+    goal = env.goal[1:2]
     assert env.scene.clearance(torch.cat([goal, goal, goal]))[1] > 1.0
 
 
@@ -219,7 +219,7 @@ def test_bad_actions_rejected_or_clipped():
     env = ForestNavEnv(num_envs=2, seed=0, clip_actions=True, forest={"density": 0.0})
     td = env.reset()
     step(env, td, hover(2, vx=1.5))
-    torch.testing.assert_close(env._state["drone"].vel[:, 0], torch.full((2,), min(3.0 * (1 - math.exp(-0.2)), 6.0 * 0.05)))  # acceleration-limited
+    torch.testing.assert_close(env.drone.vel[:, 0], torch.full((2,), min(3.0 * (1 - math.exp(-0.2)), 6.0 * 0.05)))  # acceleration-limited
 
 
 def test_config_keys_and_presets_checked():

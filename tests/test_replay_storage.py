@@ -29,7 +29,7 @@ def test_storage_dtype_bytes_and_exactness(dtype, pixel_bytes, tol):
     rb = make_replay(capacity=32, batch_size=32, depth_dtype=dtype)
     data = transitions(32)
     rb.extend(data)
-    stored = rb._storage._storage
+    stored = rb.storage.get(slice(0, 32))  # raw storage: the transform is not applied
     assert stored["depth"].dtype == getattr(torch, dtype)
     assert stored["next", "depth"].dtype == getattr(torch, dtype)
     pixels = 2 * torch.Size(SHAPE).numel()

@@ -9,12 +9,12 @@ made from host data) inside the step; this test records every op of one update a
 import traceback
 
 import torch
-from torch.utils._python_dispatch import TorchDispatchMode
 from torchrl.modules import TanhNormal
 
 from sacfae.builders import (build_agent, build_env, build_loss, build_optimizer, build_replay,
                              build_target_updater, env_specs)
 from sacfae.collect import STORED_KEYS
+from sacfae.compat import TorchDispatchMode
 from sacfae.config import make_config
 from sacfae.trainer import make_update_step
 from sacfae.modules.heads import DeviceTanhNormal
