@@ -32,6 +32,7 @@ from dataclasses import dataclass, fields
 
 import torch
 
+from .config_tree import ConfigError
 from .geometry import matrix_to_quat, yaw_quat
 
 GRAVITY = 9.81
@@ -75,12 +76,12 @@ class DynamicsConfig:
                      "tau_yaw", "max_acc_xy", "max_acc_z", "max_yaw_acc"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"DynamicsConfig.{name} must be a finite number > 0, got {value!r}")
+                raise ConfigError(f"DynamicsConfig.{name} must be a finite number > 0, got {value!r}")
         lo, hi = self.vx_range
         if not lo < hi:
-            raise ValueError(f"DynamicsConfig.vx_range must be (low, high) with low < high, got {self.vx_range!r}")
+            raise ConfigError(f"DynamicsConfig.vx_range must be (low, high) with low < high, got {self.vx_range!r}")
         if not (isinstance(self.latency_steps, int) and self.latency_steps >= 0):
-            raise ValueError(f"DynamicsConfig.latency_steps must be an int >= 0, got {self.latency_steps!r}")
+            raise ConfigError(f"DynamicsConfig.latency_steps must be an int >= 0, got {self.latency_steps!r}")
 
     def command_limits(self) -> tuple[tuple[float, float], float, float, float]:
         """The physical command ranges with k applied: ``(vx_low, vx_high), vy_max, vz_max, yaw_rate_max``."""

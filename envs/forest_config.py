@@ -42,6 +42,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .config_tree import ConfigError
+
 OBSTACLE_KINDS = ("tree", "sapling", "bush", "leaning", "rock", "log")
 """Every obstacle kind the generator can draw (a style gives each a share)."""
 
@@ -222,7 +224,7 @@ class ForestConfig:
 
     def __post_init__(self) -> None:
         if self.style not in FOREST_STYLES:
-            raise ValueError(f"unknown forest style {self.style!r}; accepted: {sorted(FOREST_STYLES)}")
+            raise ConfigError(f"unknown forest style {self.style!r}; accepted: {sorted(FOREST_STYLES)}")
         values = FOREST_STYLES[self.style]
         for f in dataclasses.fields(self):
             if getattr(self, f.name) is None and f.name in values:
@@ -236,25 +238,25 @@ class ForestConfig:
 
     def _validate(self) -> None:
         if not self.half_extent > 0:
-            raise ValueError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
+            raise ConfigError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
         for name in ("keep_out_radius", "ground_half_size", "colour_jitter"):
             if not getattr(self, name) >= 0:
-                raise ValueError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+                raise ConfigError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("resample_rounds", "branches_per_tree"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
-                raise ValueError(f"ForestConfig.{name} must be an int >= 0, got {value!r}")
+                raise ConfigError(f"ForestConfig.{name} must be an int >= 0, got {value!r}")
         for name in _PROBABILITIES:
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"ForestConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
+                raise ConfigError(f"ForestConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
         if not isinstance(self.kind_fractions, dict):
-            raise ValueError(f"ForestConfig.kind_fractions must be a dict, got {self.kind_fractions!r}")
+            raise ConfigError(f"ForestConfig.kind_fractions must be a dict, got {self.kind_fractions!r}")
         unknown = sorted(set(self.kind_fractions) - set(OBSTACLE_KINDS))
         if unknown:
-            raise ValueError(f"unknown obstacle kind(s) {unknown} in kind_fractions; accepted: {list(OBSTACLE_KINDS)}")
+            raise ConfigError(f"unknown obstacle kind(s) {unknown} in kind_fractions; accepted: {list(OBSTACLE_KINDS)}")
         shares = list(self.kind_fractions.values())
         if any(not v >= 0 for v in shares) or not math.isclose(sum(shares), 1.0, abs_tol=1e-6):
-            raise ValueError(f"kind_fractions must be >= 0 and sum to 1, got {self.kind_fractions!r}")
+            raise ConfigError(f"kind_fractions must be >= 0 and sum to 1, got {self.kind_fractions!r}")
         for name in _RANGES_POSITIVE + _RANGES_UNIT + tuple(_RANGES_ANGLE):
             value = getattr(self, name)
             bound = "0 < low <= high"
@@ -266,7 +268,7 @@ class ForestConfig:
                 ok = 0 < value[0] <= value[1] and (name not in _RANGES_UNIT or value[1] <= 1)
                 bound = "0 < low <= high <= 1" if name in _RANGES_UNIT else bound
             if not ok:
-                raise ValueError(f"ForestConfig.{name} must be a (low, high) pair with {bound}, got {value!r}")
+                raise ConfigError(f"ForestConfig.{name} must be a (low, high) pair with {bound}, got {value!r}")
 
     def config_replace(self, **changes) -> "ForestConfig":
         """``dataclasses.replace``, except that a change of ``style`` resets every field the
@@ -283,19 +285,19 @@ class ForestConfig:
         if isinstance(self.density, str):
             table = FOREST_STYLES[self.style]["densities"]
             if self.density not in table:
-                raise ValueError(f"unknown forest density {self.density!r}; accepted names: "
+                raise ConfigError(f"unknown forest density {self.density!r}; accepted names: "
                                  f"{list(DENSITY_NAMES)} or a number of obstacles per m^2")
             return table[self.density]
         value = float(self.density)
         if isinstance(self.density, bool) or not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"forest density must be a finite number >= 0 per m^2, got {self.density!r}")
+            raise ConfigError(f"forest density must be a finite number >= 0 per m^2, got {self.density!r}")
         return value
 
 
 def style_densities(style: str = "wild") -> dict[str, float]:
     """The named densities (obstacles per m²) of a style."""
     if style not in FOREST_STYLES:
-        raise ValueError(f"unknown forest style {style!r}; accepted: {sorted(FOREST_STYLES)}")
+        raise ConfigError(f"unknown forest style {style!r}; accepted: {sorted(FOREST_STYLES)}")
     return dict(FOREST_STYLES[style]["densities"])
 
 

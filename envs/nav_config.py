@@ -66,19 +66,19 @@ class TaskConfig:
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"TaskConfig.{name} must be a finite number > 0, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be a finite number > 0, got {value!r}")
         for name in ("max_steps", "goal_candidates"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
-                raise ValueError(f"TaskConfig.{name} must be an int >= 1, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be an int >= 1, got {value!r}")
         for name in ("goal_min_clearance", "min_altitude", "boundary_margin"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"TaskConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be a finite number >= 0, got {value!r}")
         if self.initial_yaw not in INITIAL_YAWS:
-            raise ValueError(f"TaskConfig.initial_yaw must be one of {list(INITIAL_YAWS)}, got {self.initial_yaw!r}")
+            raise ConfigError(f"TaskConfig.initial_yaw must be one of {list(INITIAL_YAWS)}, got {self.initial_yaw!r}")
         if not self.min_altitude < self.altitude < self.max_altitude:
-            raise ValueError("TaskConfig needs min_altitude < altitude < max_altitude, got "
+            raise ConfigError("TaskConfig needs min_altitude < altitude < max_altitude, got "
                              f"{self.min_altitude!r}, {self.altitude!r}, {self.max_altitude!r}")
 
 
@@ -118,15 +118,15 @@ class CameraConfig:
         for name in ("width", "height", "depth_period", "frame_stack"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
-                raise ValueError(f"CameraConfig.{name} must be an int >= 1, got {value!r}")
+                raise ConfigError(f"CameraConfig.{name} must be an int >= 1, got {value!r}")
         if not 0.0 < self.hfov_deg < 180.0:
-            raise ValueError(f"CameraConfig.hfov_deg must lie in (0, 180), got {self.hfov_deg!r}")
+            raise ConfigError(f"CameraConfig.hfov_deg must lie in (0, 180), got {self.hfov_deg!r}")
         if not (0.0 <= self.near < self.far and math.isfinite(self.far)):
-            raise ValueError(f"CameraConfig needs 0 <= near < far < inf, got near={self.near!r}, far={self.far!r}")
+            raise ConfigError(f"CameraConfig needs 0 <= near < far < inf, got near={self.near!r}, far={self.far!r}")
         if self.accel not in ACCELS:
-            raise ValueError(f"CameraConfig.accel must be one of {ACCELS}, got {self.accel!r}")
+            raise ConfigError(f"CameraConfig.accel must be one of {ACCELS}, got {self.accel!r}")
         if not isinstance(self.noise, NoiseConfig):
-            raise ValueError(f"CameraConfig.noise must be a NoiseConfig, got {self.noise!r}")
+            raise ConfigError(f"CameraConfig.noise must be a NoiseConfig, got {self.noise!r}")
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import torch
 
+from .config_tree import ConfigError
+
 
 @dataclass(frozen=True)
 class NoiseConfig:
@@ -37,13 +39,13 @@ class NoiseConfig:
         for name in ("variance", "range_std_ratio"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"NoiseConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"NoiseConfig.{name} must be a finite number >= 0, got {value!r}")
         if not isinstance(self.enabled, bool):
-            raise ValueError(f"NoiseConfig.enabled must be true or false, got {self.enabled!r}")
+            raise ConfigError(f"NoiseConfig.enabled must be true or false, got {self.enabled!r}")
         if not (0.0 <= self.dropout < 1.0):
-            raise ValueError(f"NoiseConfig.dropout must lie in [0, 1), got {self.dropout!r}")
+            raise ConfigError(f"NoiseConfig.dropout must lie in [0, 1), got {self.dropout!r}")
         if self.dropout_value is not None and not math.isfinite(self.dropout_value):
-            raise ValueError(f"NoiseConfig.dropout_value must be finite or None, got {self.dropout_value!r}")
+            raise ConfigError(f"NoiseConfig.dropout_value must be finite or None, got {self.dropout_value!r}")
 
 
     @property

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import torch
 
+from .config_tree import ConfigError
+
 REWARD_TERMS = ("progress", "time", "blind", "goal", "crash")
 """The names of the reward terms, in this order everywhere (env outputs, logs)."""
 
@@ -44,11 +46,11 @@ class RewardConfig:
 
     def __post_init__(self):
         if not (math.isfinite(self.goal_reward) and self.goal_reward > 0):
-            raise ValueError(f"RewardConfig.goal_reward must be a finite number > 0, got {self.goal_reward!r}")
+            raise ConfigError(f"RewardConfig.goal_reward must be a finite number > 0, got {self.goal_reward!r}")
         for name in ("alpha", "beta", "blind_speed_threshold"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"RewardConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"RewardConfig.{name} must be a finite number >= 0, got {value!r}")
 
 
 def camera_half_fovs(width: int, height: int, fx: float, fy: float) -> tuple[float, float]:

@@ -98,3 +98,30 @@ def test_every_field_of_the_tree_has_a_docstring():
     visit(Config, "")
     assert not missing, missing
     assert len(accepted_keys()) > 100 and Config().preset == "paper"
+
+
+def test_every_config_validator_raises_config_error():
+    """One exception type for a rejected config value, whichever section rejects it (ConfigError
+    is a ValueError, so callers catching ValueError still work)."""
+    import ast
+    import pathlib
+
+    from sacfae.envs import CameraConfig, DynamicsConfig, ForestConfig, NoiseConfig, RewardConfig, TaskConfig
+
+    assert issubclass(ConfigError, ValueError)
+    for build in (lambda: CameraConfig(width=0), lambda: DynamicsConfig(latency_steps=-1),
+                  lambda: ForestConfig(style="nope"), lambda: NoiseConfig(dropout=2.0),
+                  lambda: RewardConfig(goal_reward=-1.0), lambda: TaskConfig(max_steps=0)):
+        with pytest.raises(ConfigError):
+            build()
+    root = pathlib.Path(__file__).resolve().parents[1]
+    plain = []
+    for path in [*root.glob("envs/*.py"), root / "sacfae" / "config.py"]:
+        for cls in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(cls, ast.ClassDef) and cls.name.endswith("Config")):
+                continue
+            for fn in cls.body:
+                if isinstance(fn, ast.FunctionDef) and fn.name in ("__post_init__", "_validate"):
+                    plain += [f"{path.name}:{n.lineno}" for n in ast.walk(fn) if isinstance(n, ast.Raise)
+                              and isinstance(n.exc, ast.Call) and getattr(n.exc.func, "id", "") == "ValueError"]
+    assert not plain, f"config validators raising a plain ValueError: {plain}"
