@@ -2,7 +2,7 @@
 # A newcomer's first hour, as a script (run by .ci/run): a fresh venv, the README's install line,
 # then every command the README shows that a CPU runs in minutes, with the small flags the README
 # names (--episodes 8 for the main job). Fails on the first command that fails.
-# tests/test_readme.py checks that every command of the README's code blocks is exercised here.
+# tests/test_readme.py checks the README's commands themselves (every program and flag exists).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)

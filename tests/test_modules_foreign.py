@@ -96,6 +96,7 @@ def _example_source() -> str:
     return "\n".join(line[4:] for line in lines)
 
 
+@pytest.mark.integration  # trains a toy task for tens of seconds: its own CI step
 def test_the_docstring_example_runs_and_learns_its_toy_task():
     namespace: dict = {}
     threads = torch.get_num_threads()

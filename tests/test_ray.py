@@ -12,6 +12,7 @@ import pytest
 import torch
 
 ray = pytest.importorskip("ray")
+pytestmark = pytest.mark.integration  # starts Ray: its own CI step (-m integration)
 
 from sacfae.builders import build_agent, build_env, build_policy, build_replay, env_specs  # noqa: E402
 from sacfae.collect import BatchCollector  # noqa: E402
