@@ -28,9 +28,10 @@ quadrotor must tilt its thrust vector to produce the horizontal acceleration.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
+from tensordict import tensorclass
 
 from .config_tree import ConfigError
 from .geometry import matrix_to_quat, yaw_quat
@@ -94,9 +95,11 @@ class DynamicsConfig:
         return max(abs(lo), abs(hi), vy, vz)
 
 
-@dataclass
+@tensorclass
 class DroneState:
-    """Batched kinematic state of N drones (all tensors on one device, float32).
+    """Batched kinematic state of N drones (all tensors on one device, float32), a tensordict
+    ``tensorclass`` of batch size ``(N,)``: per-env selection is ``torch.where(mask, a, b)``,
+    indexing ``state[ids]``, moving ``state.to(device)``.
 
     pos (N,3) world position [m]; vel (N,3) world velocity [m/s]; acc (N,3) world kinematic
     acceleration of the last step [m/s²]; yaw (N,) heading [rad] in (-pi, pi]; yaw_rate (N,)
@@ -117,16 +120,7 @@ class DroneState:
         zeros3 = torch.zeros_like(pos)
         return cls(pos=pos.clone(), vel=zeros3.clone(), acc=zeros3.clone(), yaw=yaw.clone(),
                    yaw_rate=torch.zeros_like(yaw),
-                   cmd_queue=pos.new_zeros((n, latency_steps, 4)))
-
-    def where(self, mask: torch.Tensor, other: "DroneState") -> "DroneState":
-        """Per-env select: ``other`` where ``mask (N,)`` is True, else ``self`` (no Python loops)."""
-        out = {}
-        for f in fields(self):
-            a, b = getattr(self, f.name), getattr(other, f.name)
-            m = mask.reshape(mask.shape + (1,) * (a.dim() - 1))
-            out[f.name] = torch.where(m, b, a)
-        return DroneState(**out)
+                   cmd_queue=pos.new_zeros((n, latency_steps, 4)), batch_size=[n])
 
 
 def action_to_command(action: torch.Tensor, params: DynamicsConfig) -> torch.Tensor:
@@ -202,7 +196,8 @@ def step_dynamics(state: DroneState, command: torch.Tensor, params: DynamicsConf
     )
     yaw_rate = state.yaw_rate + yaw_acc * dt
     yaw = wrap_angle(state.yaw + 0.5 * (state.yaw_rate + yaw_rate) * dt)
-    return DroneState(pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, cmd_queue=queue)
+    return DroneState(pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, cmd_queue=queue,
+                      batch_size=state.batch_size)
 
 
 def attitude_quat(state: DroneState, tilt: bool) -> torch.Tensor:

@@ -25,6 +25,15 @@ Episode statistics: ``success``, ``crash``, ``timeout`` (1.0 at the ending step,
 ``start_goal_distance`` (m), ``path_length`` (m flown), ``flight_time`` (s, length * dt),
 ``mean_speed`` (path_length / flight_time, m/s), ``max_speed`` (largest speed seen, m/s),
 ``return`` (sum of rewards) and ``length`` (steps). They are the inputs of docs/DESIGN.md §7's metrics.
+The env's own state behind them is an :class:`EpisodeState` tensorclass (``env.sim_state``).
+
+Why not TorchRL's ``StepCounter`` and ``RewardSum`` for ``length``, the timeout and ``return``: the
+task itself needs them. The time penalty of the reward is ``alpha / t_max`` and the timeout is the
+task's own ending (``truncated``, so TD(0) bootstraps through it), so the env must count steps
+whatever wraps it; and ``return`` is one of ten per-episode statistics that must all be final at
+the same done step, for every consumer of the bare env (the local collector, the Ray workers, the
+Gymnasium adapter, evaluation). A user who prefers the transforms can still append them: the
+keys they write (``step_count``, ``episode_reward``) do not collide with these.
 
 Timing (paper §4.1): control at 1/dt = 20 Hz; the camera runs at 10 Hz on a clock shared by all
 envs (a new frame at every ``depth_period``-th step of the env's lifetime, whatever the episode
@@ -52,7 +61,7 @@ import dataclasses
 import math
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDict, TensorDictBase, tensorclass
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -73,6 +82,32 @@ EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_leng
 def normalize_depth(depth: torch.Tensor, far: float) -> torch.Tensor:
     """Network input normalisation (docs/DESIGN.md §2), the one place it happens: ``depth / far`` in [0, 1]."""
     return (depth / far).clamp_(0.0, 1.0)
+
+
+@tensorclass
+class EpisodeState:
+    """The env's live per-env state, a tensordict ``tensorclass`` of batch size ``(N,)``.
+
+    drone       DroneState        kinematics (envs/dynamics.py)
+    goal        (N, 3)            world goal position of the current episode
+    frames      (N, F, H, W)      the depth frames the observation shows, oldest first
+    start_dist  (N,)              goal distance at the episode's start (g_0 of the reward)
+    dist        (N,)              goal distance after the last step (||g_{t-1}|| of the next one)
+    path        (N,)              metres flown in this episode
+    max_speed   (N,)              largest speed seen in this episode
+    ret         (N,)              sum of rewards in this episode
+    steps       (N,) int64        control steps taken in this episode
+    """
+
+    drone: dyn.DroneState
+    goal: torch.Tensor
+    frames: torch.Tensor
+    start_dist: torch.Tensor
+    dist: torch.Tensor
+    path: torch.Tensor
+    max_speed: torch.Tensor
+    ret: torch.Tensor
+    steps: torch.Tensor
 
 
 class ForestNavEnv(EnvBase):
@@ -126,20 +161,19 @@ class ForestNavEnv(EnvBase):
     def drone(self) -> dyn.DroneState:
         """The current :class:`~sacfae.envs.dynamics.DroneState` of all N drones (world frame)."""
         self._require_reset()
-        return self._state["drone"]
+        return self._state.drone
 
     @property
     def goal(self) -> torch.Tensor:
         """World goal positions ``(N, 3)`` of the current episodes."""
         self._require_reset()
-        return self._state["goal"]
+        return self._state.goal
 
     @property
-    def sim_state(self) -> dict:
-        """The live per-env simulation state: ``drone`` (DroneState), ``goal`` (N, 3), ``stack``
-        (N, frames, H, W), ``start_dist``, ``dist``, ``path``, ``max_speed``, ``ret`` (N,) and
-        ``steps`` (N,) int64. These are the env's own tensors, not copies: writing into one (as the
-        tests do, to put a drone beside a trunk) changes the simulation. Replaced by each reset."""
+    def sim_state(self) -> EpisodeState:
+        """The live per-env simulation state (:class:`EpisodeState`). Its tensors are the env's
+        own, not copies: writing into one (as the tests do, to put a drone beside a trunk) changes
+        the simulation. A full reset replaces it."""
         self._require_reset()
         return self._state
 
@@ -315,26 +349,26 @@ class ForestNavEnv(EnvBase):
                 self.scene.set_geoms(ids, **geoms)
         fresh = dyn.DroneState.at_rest(home, yaw, cfg.dynamics.latency_steps)
         if full:
-            self._state = {"drone": fresh, "goal": goal.clone()}
-            s = self._state
-            s["stack"] = torch.zeros(n, cam.frame_stack, cam.height, cam.width, device=dev)
-            for key in ("start_dist", "dist", "path", "max_speed", "ret"):
-                s[key] = torch.zeros(n, device=dev)
-            s["steps"] = torch.zeros(n, dtype=torch.int64, device=dev)
+            zeros = {key: torch.zeros(n, device=dev) for key in ("start_dist", "dist", "path", "max_speed", "ret")}
+            self._state = EpisodeState(
+                drone=fresh, goal=goal.clone(),
+                frames=torch.zeros(n, cam.frame_stack, cam.height, cam.width, device=dev),
+                steps=torch.zeros(n, dtype=torch.int64, device=dev), **zeros, batch_size=[n])
             self._clock = 0
         s = self._state
-        s["drone"] = s["drone"].where(mask, fresh)
-        s["goal"] = torch.where(mask[:, None], goal, s["goal"])
-        dist0 = (s["goal"] - s["drone"].pos).norm(dim=-1)
-        s["start_dist"] = torch.where(mask, dist0, s["start_dist"])
-        s["dist"] = torch.where(mask, dist0, s["dist"])
+        s.drone = torch.where(mask, fresh, s.drone)
+        s.goal = torch.where(mask[:, None], goal, s.goal)
+        dist0 = (s.goal - s.drone.pos).norm(dim=-1)
+        s.start_dist = torch.where(mask, dist0, s.start_dist)
+        s.dist = torch.where(mask, dist0, s.dist)
         zero = torch.zeros(n, device=dev)
-        for key in ("path", "max_speed", "ret"):
-            s[key] = torch.where(mask, zero, s[key])
-        s["steps"] = torch.where(mask, torch.zeros_like(s["steps"]), s["steps"])
+        s.path = torch.where(mask, zero, s.path)
+        s.max_speed = torch.where(mask, zero, s.max_speed)
+        s.ret = torch.where(mask, zero, s.ret)
+        s.steps = torch.where(mask, torch.zeros_like(s.steps), s.steps)
         frame = self._start_frames(fresh)
-        filled = frame[:, None].expand_as(s["stack"])
-        s["stack"] = torch.where(mask[:, None, None, None], filled, s["stack"])
+        filled = frame[:, None].expand_as(s.frames)
+        s.frames = torch.where(mask[:, None, None, None], filled, s.frames)
 
         flags = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out = self._observation()
@@ -372,11 +406,11 @@ class ForestNavEnv(EnvBase):
         cfg, s = self.config, self._state
         task, cam, rew, dyc = cfg.task, cfg.camera, cfg.reward, cfg.dynamics
         action = self._check_action(tensordict.get("action").to(self.device, torch.float32))
-        prev_pos = s["drone"].pos
-        drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, dyc), dyc)
-        s["drone"] = drone
-        s["steps"] = s["steps"] + 1
-        dist = (s["goal"] - drone.pos).norm(dim=-1)
+        prev_pos = s.drone.pos
+        drone = dyn.step_dynamics(s.drone, dyn.action_to_command(action, dyc), dyc)
+        s.drone = drone
+        s.steps = s.steps + 1
+        dist = (s.goal - drone.pos).norm(dim=-1)
         speed = drone.vel.norm(dim=-1)
 
         pos = drone.pos
@@ -384,25 +418,25 @@ class ForestNavEnv(EnvBase):
         crash = ((clearance < task.safety_distance) | (pos[:, 2] < task.min_altitude)
                  | (pos[:, 2] > task.max_altitude) | (pos[:, :2].abs() > self._limit_xy).any(-1))
         success = (dist < task.success_radius) & ~crash
-        timeout = (s["steps"] >= task.max_steps) & ~success & ~crash
+        timeout = (s.steps >= task.max_steps) & ~success & ~crash
 
         cam_quat = dyn.attitude_quat(drone, dyc.camera_tilt)
         blind = blind_flight(quat_rotate_inverse(cam_quat, drone.vel), self._half_hfov, self._half_vfov,
                              rew.blind_speed_threshold)
-        terms = reward_terms(s["dist"], dist, s["start_dist"], blind, success, crash,
+        terms = reward_terms(s.dist, dist, s.start_dist, blind, success, crash,
                              goal_reward=rew.goal_reward, alpha=rew.alpha, beta=rew.beta,
                              max_steps=task.max_steps)
         reward = sum(terms.values())
-        s["dist"] = dist
-        s["path"] = s["path"] + (pos - prev_pos).norm(dim=-1)
-        s["max_speed"] = torch.maximum(s["max_speed"], speed)
-        s["ret"] = s["ret"] + reward
+        s.dist = dist
+        s.path = s.path + (pos - prev_pos).norm(dim=-1)
+        s.max_speed = torch.maximum(s.max_speed, speed)
+        s.ret = s.ret + reward
 
         self._clock += 1
         new_frame = self._clock % cam.depth_period == 0
         if new_frame or cam.stack_every_step:
-            frame = self._render(drone)[:, None] if new_frame else s["stack"][:, -1:]
-            s["stack"] = torch.cat([s["stack"][:, 1:], frame], dim=1)
+            frame = self._render(drone)[:, None] if new_frame else s.frames[:, -1:]
+            s.frames = torch.cat([s.frames[:, 1:], frame], dim=1)
 
         n = self.num_envs
         terminated = (success | crash)[:, None]
@@ -420,23 +454,23 @@ class ForestNavEnv(EnvBase):
 
     def _observation(self) -> TensorDict:
         s = self._state
-        drone = s["drone"]
-        goal_body = dyn.world_to_body(drone.yaw, s["goal"] - drone.pos)
+        drone = s.drone
+        goal_body = dyn.world_to_body(drone.yaw, s.goal - drone.pos)
         state = torch.cat([goal_body, dyn.world_to_body(drone.yaw, drone.vel),
                            dyn.world_to_body(drone.yaw, drone.acc)], dim=-1)
         odometry = torch.cat([drone.pos, drone.yaw[:, None]], dim=-1)
-        return TensorDict({"depth": s["stack"], "state": state, "odometry": odometry}, batch_size=[self.num_envs],
+        return TensorDict({"depth": s.frames, "state": state, "odometry": odometry}, batch_size=[self.num_envs],
                           device=self.device)
 
     def _episode_stats(self, success, crash, timeout) -> TensorDict:
         s = self._state
-        steps = s["steps"].to(torch.float32)
+        steps = s.steps.to(torch.float32)
         flight_time = steps * self.config.dynamics.dt
         stats = {
             "success": success.float(), "crash": crash.float(), "timeout": timeout.float(),
-            "start_goal_distance": s["start_dist"][:, None], "path_length": s["path"][:, None],
+            "start_goal_distance": s.start_dist[:, None], "path_length": s.path[:, None],
             "flight_time": flight_time[:, None],
-            "mean_speed": (s["path"] / flight_time.clamp_min(1e-9))[:, None],
-            "max_speed": s["max_speed"][:, None], "return": s["ret"][:, None], "length": steps[:, None],
+            "mean_speed": (s.path / flight_time.clamp_min(1e-9))[:, None],
+            "max_speed": s.max_speed[:, None], "return": s.ret[:, None], "length": steps[:, None],
         }
         return TensorDict(stats, batch_size=[self.num_envs], device=self.device)

@@ -111,9 +111,10 @@ def test_tilt_pitches_camera_down_when_accelerating_forward():
     torch.testing.assert_close(axis, expected, atol=1e-5, rtol=0)
 
 
-def test_where_selects_per_env():
+def test_torch_where_selects_per_env():
     a, b = rest(3), DroneState.at_rest(torch.ones(3, 3), torch.ones(3), 0)
-    out = a.where(torch.tensor([True, False, True]), b)
+    out = torch.where(torch.tensor([True, False, True]), b, a)  # DroneState is a tensorclass
+    assert isinstance(out, DroneState) and out.batch_size == (3,)
     torch.testing.assert_close(out.pos[:, 0], torch.tensor([1.0, 0.0, 1.0]))
     torch.testing.assert_close(out.yaw, torch.tensor([1.0, 0.0, 1.0]))
 

@@ -152,18 +152,18 @@ def test_partial_reset_leaves_other_envs_untouched():
     td = env.reset()
     for _ in range(3):
         td = step(env, td, hover(4, vx=0.5))
-    before = {k: v.clone() for k, v in env.sim_state.items() if isinstance(v, torch.Tensor)}
+    before = env.sim_state.clone()  # an EpisodeState tensorclass
     pos_before = env.drone.pos.clone()
     td["_reset"] = torch.tensor([[True], [False], [False], [True]])
     out = env.reset(td)
     keep, reset = [1, 2], [0, 3]
-    for key in ("goal", "stack", "dist", "path", "steps"):
-        torch.testing.assert_close(env.sim_state[key][keep], before[key][keep])
+    for key in ("goal", "frames", "dist", "path", "steps"):
+        torch.testing.assert_close(getattr(env.sim_state[keep], key), getattr(before[keep], key))
     torch.testing.assert_close(env.drone.pos[keep], pos_before[keep])
     torch.testing.assert_close(out["depth"][keep], td["depth"][keep])
     torch.testing.assert_close(out["state"][keep], td["state"][keep])
     torch.testing.assert_close(env.drone.pos[reset], torch.tensor([[0.0, 0.0, 2.0]] * 2))
-    assert env.sim_state["steps"][reset].tolist() == [0, 0]
+    assert env.sim_state.steps[reset].tolist() == [0, 0]
     goal_r = env.goal[reset]
     torch.testing.assert_close(goal_r[:, :2].norm(dim=-1), torch.full((2,), 20.0))
 
