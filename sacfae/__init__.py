@@ -28,7 +28,7 @@ a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy i
                    periodic check, recipes/fly.py)
     policies.py    the policy interface; non-learned controllers (random, goal-seeking)
     metrics.py     SR, CR, timeout rate, SPL (paper eq. 4), speeds, confidence intervals
-    results.py     plain data of an evaluation (Episode, EvaluationResult)
+    results.py     plain data: Episode (the one result of a flown episode), EvaluationResult
     tables.py      Table 2 layout, the paper's numbers beside ours
     evaluation.py  seeded evaluation of any policy over scenes (same episodes for every method)
     report.py      evaluation files: per-episode CSV, markdown, JSON, trajectory PNGs, depth GIFs

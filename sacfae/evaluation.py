@@ -22,6 +22,7 @@ gradients.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import zlib
 from collections.abc import Mapping, Sequence
@@ -164,9 +165,8 @@ def evaluate(
                                        depth_slots=[s for s in slots if first + s < record_videos],
                                        forest_slots=[s for s in slots if first + s < record_forests],
                                        on_done=bar.update)
-                    flown += [Episode(scene=scene, index=first + f.slot, wave=wave, slot=f.slot,
-                                      env_seed=wave_seed(seed, scene, wave), stats=f.stats, goal=f.goal,
-                                      trajectory=f.trajectory, forest=f.forest, depth=f.depth) for f in flights]
+                    flown += [dataclasses.replace(f, scene=scene, index=first + f.slot, wave=wave,
+                                                  env_seed=wave_seed(seed, scene, wave)) for f in flights]
             except PolicyError as exc:
                 raise EvaluationError(str(exc)) from exc
             finally:

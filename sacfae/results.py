@@ -1,7 +1,8 @@
-"""Plain data of an evaluation: :class:`Episode` (one seeded flight and where it came from) and
+"""Plain data of flights and evaluations: :class:`Episode` (one finished flight: what the env
+reported, what was recorded, and, in an evaluation, where it came from) and
 :class:`EvaluationResult` (every episode per scene, the metrics, the settings). No behaviour
-beyond views of the data: ``sacfae.evaluation`` fills them, ``sacfae.tables`` and
-``sacfae.report`` read them.
+beyond views of the data: ``sacfae.rollout.fly_wave`` makes episodes, ``sacfae.evaluation`` gives
+them their identity, ``sacfae.tables`` and ``sacfae.report`` read them.
 """
 
 from __future__ import annotations
@@ -19,24 +20,29 @@ __all__ = ["Episode", "EvaluationResult"]
 
 @dataclass
 class Episode:
-    """One finished evaluation episode: its identity, the env's statistics and what was recorded."""
+    """One finished episode: the env's statistics, what was recorded, and (in an evaluation) its
+    identity. ``fly_wave`` fills the first six fields; ``evaluate`` adds the identity."""
 
-    scene: str
-    index: int
-    """Episode number within the scene, 0 .. episodes - 1."""
-    wave: int
     slot: int
-    env_seed: int
+    """The env (batch index) that flew it."""
     stats: dict[str, float]
     """``EPISODE_KEYS`` -> value, as reported by the env at the episode's end."""
     goal: np.ndarray
     """World goal position ``(3,)``."""
-    trajectory: np.ndarray
-    """World positions ``(T + 1, 3)``, the start included."""
+    trajectory: np.ndarray | None = None
+    """World positions ``(T + 1, 3)``, the start included, if recorded (always, in an evaluation)."""
     forest: dict[str, np.ndarray] | None = None
     """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
     depth: np.ndarray | None = None
     """Newest depth frame per control step ``(T, H, W)`` uint8 (``sacfae.envs.depth_codec``: 255 = far), if recorded."""
+    scene: str = ""
+    """The scene's name (evaluation)."""
+    index: int = -1
+    """Episode number within the scene, 0 .. episodes - 1 (evaluation)."""
+    wave: int = -1
+    """The wave that flew it (evaluation)."""
+    env_seed: int = -1
+    """The seed its wave was flown with (evaluation)."""
 
     @property
     def outcome(self) -> str:

@@ -3,9 +3,9 @@
 :func:`fly_wave` re-seeds the env (when given a seed), resets every env, and steps the policy
 (deterministic: the tanh of the mean, no gradients) until the first ``count`` envs have finished
 their episode; envs that finish early idle (no partial resets: those would draw the next forest at
-a time that depends on the policy). It returns one :class:`Flight` per counted env: the env's
-episode statistics (``sacfae.envs.EPISODE_KEYS``), its goal, and what was asked to be recorded
-(path, depth stream, forest). The seeded evaluation (``sacfae.evaluation``), the trainer's
+a time that depends on the policy). It returns one :class:`~sacfae.results.Episode` per counted
+env: the env's episode statistics (``sacfae.envs.EPISODE_KEYS``), its goal, and what was asked to
+be recorded (path, depth stream, forest). The seeded evaluation (``sacfae.evaluation``), the trainer's
 periodic check and ``recipes/fly.py`` all fly through it; collection for training
 (``sacfae.collect``) samples actions and writes the replay instead.
 """
@@ -13,7 +13,6 @@ periodic check and ``recipes/fly.py`` all fly through it; collection for trainin
 from __future__ import annotations
 
 from collections.abc import Callable, Collection
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -21,37 +20,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from .envs.depth_codec import depth_to_uint8
 from .envs.navigation import EPISODE_KEYS
+from .results import Episode
 
-__all__ = ["Flight", "PolicyError", "fly_wave"]
+__all__ = ["PolicyError", "fly_wave"]
 
 
 class PolicyError(ValueError):
     """A policy whose output the env cannot take (no action, wrong shape, NaN)."""
-
-
-@dataclass
-class Flight:
-    """One finished episode of a wave."""
-
-    slot: int
-    """The env (batch index) that flew it."""
-    stats: dict[str, float]
-    """``EPISODE_KEYS`` -> value, as reported by the env at the episode's end."""
-    goal: np.ndarray
-    """World goal position ``(3,)``."""
-    trajectory: np.ndarray | None = None
-    """World positions ``(T + 1, 3)``, the start included, if recorded."""
-    depth: np.ndarray | None = None
-    """Newest depth frame per control step ``(T, H, W)`` uint8 (``sacfae.envs.depth_codec``), if recorded."""
-    forest: dict[str, np.ndarray] | None = None
-    """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
-
-    @property
-    def outcome(self) -> str:
-        for name in ("success", "crash", "timeout"):
-            if self.stats[name] >= 0.5:
-                return name
-        return "unknown"
 
 
 def _forest(env, slot: int) -> dict[str, np.ndarray]:
@@ -78,7 +53,7 @@ def _check_action(td, expected: tuple[int, ...]) -> None:
 @torch.no_grad()
 def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, trajectories: bool = False,
              depth_slots: Collection[int] = (), forest_slots: Collection[int] = (),
-             on_done: Callable[[int], None] | None = None) -> list[Flight]:
+             on_done: Callable[[int], None] | None = None) -> list[Episode]:
     """Fly one wave; returns the flights of slots ``0 .. count - 1`` (module docstring).
 
     Args:
@@ -105,7 +80,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
     goals = env.goal.cpu().numpy().copy()
     forests = {s: _forest(env, s) for s in forest_slots if s < count}
     frames = {s: [] for s in depth_slots if s < count}
-    finished: dict[int, Flight] = {}
+    finished: dict[int, Episode] = {}
     steps = 0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         while active.any():
@@ -138,7 +113,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
             if done.any():
                 stats = {k: nxt.get(("episode", k)).reshape(n).cpu().numpy() for k in EPISODE_KEYS}
                 for s in torch.nonzero(done).flatten().tolist():
-                    finished[s] = Flight(
+                    finished[s] = Episode(
                         slot=s, stats={k: float(v[s]) for k, v in stats.items()}, goal=goals[s],
                         trajectory=np.stack(paths[s]) if trajectories else None,
                         depth=np.stack(frames[s]) if s in frames else None, forest=forests.get(s))
