@@ -22,6 +22,7 @@ par with TorchRL's ``Collector`` on a CPU, provided transitions are written in b
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import torch
 from tensordict import TensorDictBase
@@ -45,6 +46,42 @@ class RoundStats:
     """Statistics of each episode that finished in the round (the env's ``("episode", k)``)."""
     reward_terms: dict[str, torch.Tensor] = field(default_factory=dict)
     """Per-term sums over every transition of the round (device tensors; sync when logging)."""
+
+    def record(self, td_next: TensorDictBase, steps: int, transitions: int) -> None:
+        """Account for one block of transitions (its ``"next"`` tensordict, any batch shape):
+        ``steps`` batched env steps, ``transitions`` transitions, the reward terms and the episodes
+        that finished in it. Both collectors call this, so a round means the same thing in each."""
+        if "reward_terms" in td_next.keys():
+            for k, v in td_next.get("reward_terms").items():
+                self.reward_terms[k] = self.reward_terms.get(k, 0.0) + v.sum()
+        done = td_next.get("done").reshape(-1)
+        self.steps += steps
+        self.transitions += transitions
+        if bool(done.any()):
+            self.episodes.extend(episode_records(td_next.reshape(-1), done))
+
+
+class Collector(Protocol):
+    """What the trainer needs from a collector: :class:`BatchCollector` (this process) and
+    :class:`~sacfae.collect_ray.RayBatchCollector` (Ray workers) both provide it."""
+
+    total_transitions: int
+    """Transitions collected so far (summed over envs and workers)."""
+
+    def reset(self) -> None:
+        """Start fresh episodes (where the collector owns the envs' episode stream)."""
+
+    def schedule(self, obstacle_fraction: float | None = None, goal_radius: float | None = None) -> None:
+        """The curriculum's settings for the coming episodes (``None``: unchanged)."""
+
+    def sync_weights(self) -> None:
+        """Make the acting policy the learner's current one."""
+
+    def collect(self, min_episodes: int, max_steps: int) -> RoundStats:
+        """One round: until ``min_episodes`` episodes have finished or ``max_steps`` batched steps."""
+
+    def close(self) -> None:
+        """Release workers, if any."""
 
 
 def episode_records(td_next: TensorDictBase, done: torch.Tensor) -> list[dict[str, float]]:
@@ -108,16 +145,8 @@ class BatchCollector:
             if len(pending) >= self.write_every:
                 self.replay.extend(torch.cat(pending))
                 pending = []
-            nxt = out.get("next")
-            if "reward_terms" in nxt.keys():
-                for k, v in nxt.get("reward_terms").items():
-                    stats.reward_terms[k] = stats.reward_terms.get(k, 0.0) + v.sum()
-            done = nxt.get("done")
-            stats.steps += 1
-            stats.transitions += n
+            stats.record(out.get("next"), 1, n)
             self.total_transitions += n
-            if bool(done.any()):
-                stats.episodes.extend(episode_records(nxt, done))
         if pending:
             self.replay.extend(torch.cat(pending))
         self._td = td

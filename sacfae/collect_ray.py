@@ -29,7 +29,7 @@ import os
 import torch
 from torchrl.envs.utils import ExplorationType
 
-from .collect import STORED_KEYS, RoundStats, episode_records
+from .collect import STORED_KEYS, RoundStats
 from .compat import extend_ray_weight_sync_timeout
 
 __all__ = ["WORKER_SEED_STRIDE", "EnvFactory", "RayBatchCollector"]
@@ -126,16 +126,8 @@ class RayBatchCollector:
         while stats.steps < max_steps and len(stats.episodes) < min_episodes:
             batch = next(self._batches).reshape(-1)  # (workers x envs x steps,)
             self.replay.extend(batch.select(*STORED_KEYS))  # the storage moves it to its device
-            nxt = batch.get("next")
-            if "reward_terms" in nxt.keys():
-                for k, v in nxt.get("reward_terms").items():
-                    stats.reward_terms[k] = stats.reward_terms.get(k, 0.0) + v.sum()
-            done = nxt.get("done").reshape(-1)
-            stats.steps += self.steps_per_batch
-            stats.transitions += batch.numel()
+            stats.record(batch.get("next"), self.steps_per_batch, batch.numel())
             self.total_transitions += batch.numel()
-            if bool(done.any()):
-                stats.episodes.extend(episode_records(nxt, done))
         return stats
 
     def close(self) -> None:
