@@ -1,6 +1,6 @@
 """Seeded evaluation of any policy over the paper's three scenes (paper §4.3-4.4, Table 2).
 
-:func:`evaluate` flies exactly ``episodes`` episodes per scene with :func:`sacfae.rollout.fly_wave`
+:func:`evaluate` flies exactly ``episodes`` episodes per scene with :func:`sacfae.rollout.fly_episodes`
 and returns an :class:`~sacfae.results.EvaluationResult` (per-episode records, trajectories,
 :class:`~sacfae.metrics.SceneMetrics`); ``sacfae.report.write_outputs`` writes its files and
 ``sacfae.cli`` is the ``sacfae-evaluate`` command line.
@@ -38,7 +38,7 @@ from .envs.navigation import EPISODE_KEYS, ForestNavEnv
 from .metrics import compute_metrics
 from .policies import PolicyFactory, as_policy
 from .results import Episode, EvaluationResult
-from .rollout import PolicyError, fly_wave
+from .rollout import PolicyError, fly_episodes
 from .tables import SCENES
 
 __all__ = ["EvaluationError", "SCENES", "DEFAULT_NUM_ENVS", "evaluate", "wave_seed", "scene_config",
@@ -156,17 +156,10 @@ def evaluate(
             if was_training:
                 acting.eval()  # BatchNorm in the FAE encoder must use its running statistics
             try:
-                flown: list[Episode] = []
-                for wave in range((episodes + num_envs - 1) // num_envs):
-                    count = min(num_envs, episodes - len(flown))
-                    first = len(flown)
-                    slots = range(count)
-                    flights = fly_wave(env, acting, count, seed=wave_seed(seed, scene, wave), trajectories=True,
-                                       depth_slots=[s for s in slots if first + s < record_videos],
-                                       forest_slots=[s for s in slots if first + s < record_forests],
-                                       on_done=bar.update)
-                    flown += [dataclasses.replace(f, scene=scene, index=first + f.slot, wave=wave,
-                                                  env_seed=wave_seed(seed, scene, wave)) for f in flights]
+                flights = fly_episodes(env, acting, episodes, lambda wave: wave_seed(seed, scene, wave),
+                                       trajectories=True, depth_episodes=record_videos,
+                                       forest_episodes=record_forests, on_done=bar.update)
+                flown = [dataclasses.replace(f, scene=scene) for f in flights]
             except PolicyError as exc:
                 raise EvaluationError(str(exc)) from exc
             finally:

@@ -12,6 +12,7 @@ periodic check and ``recipes/fly.py`` all fly through it; collection for trainin
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Collection
 
 import numpy as np
@@ -22,7 +23,7 @@ from .envs.depth_codec import depth_to_uint8
 from .envs.navigation import EPISODE_KEYS
 from .results import Episode
 
-__all__ = ["PolicyError", "fly_wave"]
+__all__ = ["PolicyError", "fly_episodes", "fly_wave"]
 
 
 class PolicyError(ValueError):
@@ -122,3 +123,23 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                     on_done(int(done.sum()))
             td = step_mdp(td)
     return [finished[s] for s in range(count)]
+
+
+def fly_episodes(env, policy, episodes: int, seed_of_wave: Callable[[int], int], *, trajectories: bool = False,
+                 depth_episodes: int = 0, forest_episodes: int = 0,
+                 on_done: Callable[[int], None] | None = None) -> list[Episode]:
+    """The one wave loop: exactly ``episodes`` episodes, flown in waves of the env's batch size by
+    :func:`fly_wave`, wave ``w`` seeded with ``seed_of_wave(w)``. Episodes are numbered in wave order
+    (``index`` 0 .. episodes - 1, with ``wave`` and ``env_seed`` filled in); the first
+    ``depth_episodes`` / ``forest_episodes`` of them record their depth stream / forest."""
+    n = int(env.batch_size[0])
+    flown: list[Episode] = []
+    wave = 0
+    while len(flown) < episodes:
+        count, first, seed = min(n, episodes - len(flown)), len(flown), seed_of_wave(wave)
+        flights = fly_wave(env, policy, count, seed=seed, trajectories=trajectories,
+                           depth_slots=[s for s in range(count) if first + s < depth_episodes],
+                           forest_slots=[s for s in range(count) if first + s < forest_episodes], on_done=on_done)
+        flown += [dataclasses.replace(f, index=first + f.slot, wave=wave, env_seed=seed) for f in flights]
+        wave += 1
+    return flown
