@@ -73,7 +73,13 @@ from .nav_config import NavConfig, nav_config
 from .rewards import REWARD_TERMS, blind_flight, camera_half_fovs, reward_terms
 from .scene import Scene
 
-__all__ = ["EPISODE_KEYS", "ForestNavEnv", "NavConfig", "normalize_depth"]
+__all__ = ["ACTION_DIM", "EPISODE_KEYS", "ForestNavEnv", "NavConfig", "STATE_DIM", "normalize_depth"]
+
+STATE_DIM = 9
+"""Entries of ``state``: goal in the body frame (3), body velocity (3), body acceleration (3). The
+env's ``observation_spec`` is built from it; code without an env (benchmarks, export) reads it here."""
+ACTION_DIM = 4
+"""Entries of ``action``: (vx, vy, vz, yaw_rate) commands in [-1, 1] (``dynamics.action_to_command``)."""
 
 EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_length", "flight_time",
                 "mean_speed", "max_speed", "return", "length")
@@ -227,13 +233,13 @@ class ForestNavEnv(EnvBase):
             depth=Bounded(0.0, 1.0, shape=(n, cfg.camera.frame_stack, cfg.camera.height, cfg.camera.width),
                           dtype=torch.float32,
                           device=self.device),
-            state=Unbounded(shape=(n, 9), dtype=torch.float32, device=self.device),
+            state=Unbounded(shape=(n, STATE_DIM), dtype=torch.float32, device=self.device),
             odometry=Unbounded(shape=(n, 4), dtype=torch.float32, device=self.device),
             reward_terms=Composite({k: scalar() for k in REWARD_TERMS}, shape=(n,), device=self.device),
             episode=Composite({k: scalar() for k in EPISODE_KEYS}, shape=(n,), device=self.device),
             shape=(n,), device=self.device,
         )
-        self.action_spec = Bounded(-1.0, 1.0, shape=(n, 4), dtype=torch.float32, device=self.device)
+        self.action_spec = Bounded(-1.0, 1.0, shape=(n, ACTION_DIM), dtype=torch.float32, device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=self.device)
         flag = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,),

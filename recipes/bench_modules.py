@@ -16,6 +16,7 @@ import argparse
 import torch
 
 from sacfae.envs.nav_config import CameraConfig
+from sacfae.envs.navigation import ACTION_DIM, STATE_DIM
 from sacfae.modules import make_actor, make_critic, make_decoder, make_encoder
 from sacfae.modules.export import measure_latency
 from torchrl.data import Bounded
@@ -39,7 +40,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--in-shape", type=int, nargs=3, default=[cam.frame_stack, cam.height, cam.width],
                    metavar=("C", "H", "W"))
     p.add_argument("--feature-dim", type=int, default=384)
-    p.add_argument("--state-dim", type=int, default=9)
+    p.add_argument("--state-dim", type=int, default=STATE_DIM)
     p.add_argument("--warmup", type=int, default=3)
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (CPU)")
@@ -83,11 +84,11 @@ def main() -> None:
             bench(f"{name} decoder", dec, lambda b: (torch.rand(b, f, device=device) * 2 - 1,))
         del enc, dec
 
-    spec = Bounded(low=-torch.ones(4), high=torch.ones(4), shape=(4,))
+    spec = Bounded(low=-torch.ones(ACTION_DIM), high=torch.ones(ACTION_DIM), shape=(ACTION_DIM,))
     actor_net = make_actor(f, args.state_dim, spec).module[0].module
     bench("actor (MLP + meas.)", actor_net, lambda b: (
         torch.randn(b, f, device=device), torch.randn(b, args.state_dim, device=device)))
-    q_net = make_critic(f, args.state_dim, 4).module
+    q_net = make_critic(f, args.state_dim, ACTION_DIM).module
     bench("critic, one Q", q_net, lambda b: (
         torch.randn(b, f, device=device), torch.randn(b, args.state_dim, device=device),
         torch.rand(b, 4, device=device)))

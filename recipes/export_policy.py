@@ -27,6 +27,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from sacfae.envs.dynamics import DynamicsConfig
 from sacfae.envs.nav_config import CameraConfig
+from sacfae.envs.navigation import ACTION_DIM, STATE_DIM
 from sacfae.modules import ENCODERS, make_actor, make_detach_module, make_encoder_module
 from sacfae.modules.export import (
     EXPORT_FORMATS,
@@ -53,7 +54,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     cam = CameraConfig()
     p.add_argument("--in-shape", type=int, nargs=3, default=[cam.frame_stack, cam.height, cam.width],
                    metavar=("C", "H", "W"))
-    p.add_argument("--state-dim", type=int, default=9)
+    p.add_argument("--state-dim", type=int, default=STATE_DIM)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--repeats", type=int, default=200)
     args = p.parse_args(argv)
@@ -82,7 +83,8 @@ def _modules(args):
     encoder = make_encoder_module(args.encoder, in_shape, **kw)
     # The default command ranges (docs/DESIGN.md §3): vx, vy, vz [m/s], yaw rate [rad/s]
     (vx_lo, vx_hi), vy, vz, yaw = DynamicsConfig().command_limits()
-    spec = Bounded(low=torch.tensor([vx_lo, -vy, -vz, -yaw]), high=torch.tensor([vx_hi, vy, vz, yaw]), shape=(4,))
+    spec = Bounded(low=torch.tensor([vx_lo, -vy, -vz, -yaw]), high=torch.tensor([vx_hi, vy, vz, yaw]),
+                   shape=(ACTION_DIM,))
     actor = make_actor(encoder.module.net.feature_dim, args.state_dim, spec)
     with torch.no_grad():  # give BatchNorm non-trivial running statistics
         encoder(TensorDict({"depth": torch.rand(16, *in_shape)}, [16]))
