@@ -1,5 +1,5 @@
 """Drone dynamics: body-frame velocity / yaw-rate commands tracked by a first-order response with
-acceleration limits (SPEC §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
+acceleration limits (docs/DESIGN.md §3; the behaviour of AirSim's velocity mode used by the paper, §4.1).
 
 Pure torch functions over a small state dataclass, batched over N envs on any device. Every
 parameter, with its default, is a field of :class:`DynamicsConfig` (``NavConfig.dynamics``).
@@ -28,10 +28,12 @@ quadrotor must tilt its thrust vector to produce the horizontal acceleration.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
+from tensordict import tensorclass
 
+from .config_tree import ConfigError
 from .geometry import matrix_to_quat, yaw_quat
 
 GRAVITY = 9.81
@@ -75,12 +77,12 @@ class DynamicsConfig:
                      "tau_yaw", "max_acc_xy", "max_acc_z", "max_yaw_acc"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"DynamicsConfig.{name} must be a finite number > 0, got {value!r}")
+                raise ConfigError(f"DynamicsConfig.{name} must be a finite number > 0, got {value!r}")
         lo, hi = self.vx_range
         if not lo < hi:
-            raise ValueError(f"DynamicsConfig.vx_range must be (low, high) with low < high, got {self.vx_range!r}")
+            raise ConfigError(f"DynamicsConfig.vx_range must be (low, high) with low < high, got {self.vx_range!r}")
         if not (isinstance(self.latency_steps, int) and self.latency_steps >= 0):
-            raise ValueError(f"DynamicsConfig.latency_steps must be an int >= 0, got {self.latency_steps!r}")
+            raise ConfigError(f"DynamicsConfig.latency_steps must be an int >= 0, got {self.latency_steps!r}")
 
     def command_limits(self) -> tuple[tuple[float, float], float, float, float]:
         """The physical command ranges with k applied: ``(vx_low, vx_high), vy_max, vz_max, yaw_rate_max``."""
@@ -93,9 +95,11 @@ class DynamicsConfig:
         return max(abs(lo), abs(hi), vy, vz)
 
 
-@dataclass
+@tensorclass
 class DroneState:
-    """Batched kinematic state of N drones (all tensors on one device, float32).
+    """Batched kinematic state of N drones (all tensors on one device, float32), a tensordict
+    ``tensorclass`` of batch size ``(N,)``: per-env selection is ``torch.where(mask, a, b)``,
+    indexing ``state[ids]``, moving ``state.to(device)``.
 
     pos (N,3) world position [m]; vel (N,3) world velocity [m/s]; acc (N,3) world kinematic
     acceleration of the last step [m/s²]; yaw (N,) heading [rad] in (-pi, pi]; yaw_rate (N,)
@@ -116,16 +120,7 @@ class DroneState:
         zeros3 = torch.zeros_like(pos)
         return cls(pos=pos.clone(), vel=zeros3.clone(), acc=zeros3.clone(), yaw=yaw.clone(),
                    yaw_rate=torch.zeros_like(yaw),
-                   cmd_queue=pos.new_zeros((n, latency_steps, 4)))
-
-    def where(self, mask: torch.Tensor, other: "DroneState") -> "DroneState":
-        """Per-env select: ``other`` where ``mask (N,)`` is True, else ``self`` (no Python loops)."""
-        out = {}
-        for f in fields(self):
-            a, b = getattr(self, f.name), getattr(other, f.name)
-            m = mask.reshape(mask.shape + (1,) * (a.dim() - 1))
-            out[f.name] = torch.where(m, b, a)
-        return DroneState(**out)
+                   cmd_queue=pos.new_zeros((n, latency_steps, 4)), batch_size=[n])
 
 
 def action_to_command(action: torch.Tensor, params: DynamicsConfig) -> torch.Tensor:
@@ -201,7 +196,8 @@ def step_dynamics(state: DroneState, command: torch.Tensor, params: DynamicsConf
     )
     yaw_rate = state.yaw_rate + yaw_acc * dt
     yaw = wrap_angle(state.yaw + 0.5 * (state.yaw_rate + yaw_rate) * dt)
-    return DroneState(pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, cmd_queue=queue)
+    return DroneState(pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, cmd_queue=queue,
+                      batch_size=state.batch_size)
 
 
 def attitude_quat(state: DroneState, tilt: bool) -> torch.Tensor:

@@ -42,6 +42,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .config_tree import ConfigError
+
 OBSTACLE_KINDS = ("tree", "sapling", "bush", "leaning", "rock", "log")
 """Every obstacle kind the generator can draw (a style gives each a share)."""
 
@@ -63,66 +65,53 @@ def _wild_densities() -> dict[str, float]:
     return {"empty": 0.0, **scenes}
 
 
+_SHARED_SHAPES: dict = {
+    "trunk_height": (8.0, 16.0),
+    "canopy_probability": 0.7,
+    "canopy_half_height": (1.0, 2.0),
+    "branch_radius": (0.04, 0.1),
+    "branch_half_length": (0.4, 1.2),
+    "branch_height": (1.0, 5.0),
+    "branch_pitch_deg": (-15.0, 40.0),
+    "sapling_trunk_radius": (0.04, 0.12),
+    "sapling_crown_height": (2.0, 4.5),
+    "sapling_crown_radius": (0.6, 1.4),
+    "sapling_crown_half_height": (0.6, 1.5),
+    "leaning_radius": (0.08, 0.25),
+    "leaning_half_length": (2.0, 4.5),
+    "leaning_tilt_deg": (20.0, 60.0),
+    "rock_size": (0.2, 0.8),
+    "rock_box_fraction": 0.5,
+    "rock_emergence": (0.3, 0.8),
+    "log_radius": (0.15, 0.35),
+    "log_half_length": (1.0, 3.0),
+}
+"""Generator values both styles share (a style sets only what differs)."""
+
 FOREST_STYLES: dict[str, dict] = {
     "wild": {
+        **_SHARED_SHAPES,
         "densities": _wild_densities(),
         "kind_fractions": {"tree": 0.35, "sapling": 0.25, "bush": 0.3, "leaning": 0.1},
         "trunk_radius": (0.08, 0.5),
-        "trunk_height": (8.0, 16.0),
-        "canopy_probability": 0.7,
         "canopy_radius": (1.5, 3.0),
-        "canopy_half_height": (1.0, 2.0),
         "branches_per_tree": 4,
         "branch_probability": 0.6,
-        "branch_radius": (0.04, 0.1),
-        "branch_half_length": (0.4, 1.2),
-        "branch_height": (1.0, 5.0),
-        "branch_pitch_deg": (-15.0, 40.0),
-        "sapling_trunk_radius": (0.04, 0.12),
-        "sapling_crown_height": (2.0, 4.5),
-        "sapling_crown_radius": (0.6, 1.4),
-        "sapling_crown_half_height": (0.6, 1.5),
         "bush_radius": (0.4, 1.1),
         "bush_half_height": (0.4, 1.2),
         "bush_emergence": (0.5, 1.0),
-        "leaning_radius": (0.08, 0.25),
-        "leaning_half_length": (2.0, 4.5),
-        "leaning_tilt_deg": (20.0, 60.0),
-        "rock_size": (0.2, 0.8),
-        "rock_box_fraction": 0.5,
-        "rock_emergence": (0.3, 0.8),
-        "log_radius": (0.15, 0.35),
-        "log_half_length": (1.0, 3.0),
     },
     "sparse": {
+        **_SHARED_SHAPES,
         "densities": {"empty": 0.0, "simple": 0.01, "medium": 0.05, "complex": 0.09},
         "kind_fractions": {"tree": 0.6, "bush": 0.2, "rock": 0.1, "log": 0.1},
         "trunk_radius": (0.15, 0.45),
-        "trunk_height": (8.0, 16.0),
-        "canopy_probability": 0.7,
         "canopy_radius": (1.0, 2.5),
-        "canopy_half_height": (1.0, 2.0),
         "branches_per_tree": 0,
         "branch_probability": 0.0,
-        "branch_radius": (0.04, 0.1),
-        "branch_half_length": (0.4, 1.2),
-        "branch_height": (1.0, 5.0),
-        "branch_pitch_deg": (-15.0, 40.0),
-        "sapling_trunk_radius": (0.04, 0.12),
-        "sapling_crown_height": (2.0, 4.5),
-        "sapling_crown_radius": (0.6, 1.4),
-        "sapling_crown_half_height": (0.6, 1.5),
         "bush_radius": (0.4, 1.2),
         "bush_half_height": (0.6, 1.6),
         "bush_emergence": (0.6, 1.0),
-        "leaning_radius": (0.08, 0.25),
-        "leaning_half_length": (2.0, 4.5),
-        "leaning_tilt_deg": (20.0, 60.0),
-        "rock_size": (0.2, 0.8),
-        "rock_box_fraction": 0.5,
-        "rock_emergence": (0.3, 0.8),
-        "log_radius": (0.15, 0.35),
-        "log_half_length": (1.0, 3.0),
     },
 }
 """Every generator value of each style, and its density names in obstacles per m²."""
@@ -222,7 +211,7 @@ class ForestConfig:
 
     def __post_init__(self) -> None:
         if self.style not in FOREST_STYLES:
-            raise ValueError(f"unknown forest style {self.style!r}; accepted: {sorted(FOREST_STYLES)}")
+            raise ConfigError(f"unknown forest style {self.style!r}; accepted: {sorted(FOREST_STYLES)}")
         values = FOREST_STYLES[self.style]
         for f in dataclasses.fields(self):
             if getattr(self, f.name) is None and f.name in values:
@@ -236,25 +225,25 @@ class ForestConfig:
 
     def _validate(self) -> None:
         if not self.half_extent > 0:
-            raise ValueError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
+            raise ConfigError(f"ForestConfig.half_extent must be > 0, got {self.half_extent!r}")
         for name in ("keep_out_radius", "ground_half_size", "colour_jitter"):
             if not getattr(self, name) >= 0:
-                raise ValueError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+                raise ConfigError(f"ForestConfig.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("resample_rounds", "branches_per_tree"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
-                raise ValueError(f"ForestConfig.{name} must be an int >= 0, got {value!r}")
+                raise ConfigError(f"ForestConfig.{name} must be an int >= 0, got {value!r}")
         for name in _PROBABILITIES:
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"ForestConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
+                raise ConfigError(f"ForestConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
         if not isinstance(self.kind_fractions, dict):
-            raise ValueError(f"ForestConfig.kind_fractions must be a dict, got {self.kind_fractions!r}")
+            raise ConfigError(f"ForestConfig.kind_fractions must be a dict, got {self.kind_fractions!r}")
         unknown = sorted(set(self.kind_fractions) - set(OBSTACLE_KINDS))
         if unknown:
-            raise ValueError(f"unknown obstacle kind(s) {unknown} in kind_fractions; accepted: {list(OBSTACLE_KINDS)}")
+            raise ConfigError(f"unknown obstacle kind(s) {unknown} in kind_fractions; accepted: {list(OBSTACLE_KINDS)}")
         shares = list(self.kind_fractions.values())
         if any(not v >= 0 for v in shares) or not math.isclose(sum(shares), 1.0, abs_tol=1e-6):
-            raise ValueError(f"kind_fractions must be >= 0 and sum to 1, got {self.kind_fractions!r}")
+            raise ConfigError(f"kind_fractions must be >= 0 and sum to 1, got {self.kind_fractions!r}")
         for name in _RANGES_POSITIVE + _RANGES_UNIT + tuple(_RANGES_ANGLE):
             value = getattr(self, name)
             bound = "0 < low <= high"
@@ -266,7 +255,7 @@ class ForestConfig:
                 ok = 0 < value[0] <= value[1] and (name not in _RANGES_UNIT or value[1] <= 1)
                 bound = "0 < low <= high <= 1" if name in _RANGES_UNIT else bound
             if not ok:
-                raise ValueError(f"ForestConfig.{name} must be a (low, high) pair with {bound}, got {value!r}")
+                raise ConfigError(f"ForestConfig.{name} must be a (low, high) pair with {bound}, got {value!r}")
 
     def config_replace(self, **changes) -> "ForestConfig":
         """``dataclasses.replace``, except that a change of ``style`` resets every field the
@@ -283,19 +272,19 @@ class ForestConfig:
         if isinstance(self.density, str):
             table = FOREST_STYLES[self.style]["densities"]
             if self.density not in table:
-                raise ValueError(f"unknown forest density {self.density!r}; accepted names: "
+                raise ConfigError(f"unknown forest density {self.density!r}; accepted names: "
                                  f"{list(DENSITY_NAMES)} or a number of obstacles per m^2")
             return table[self.density]
         value = float(self.density)
         if isinstance(self.density, bool) or not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"forest density must be a finite number >= 0 per m^2, got {self.density!r}")
+            raise ConfigError(f"forest density must be a finite number >= 0 per m^2, got {self.density!r}")
         return value
 
 
 def style_densities(style: str = "wild") -> dict[str, float]:
     """The named densities (obstacles per m²) of a style."""
     if style not in FOREST_STYLES:
-        raise ValueError(f"unknown forest style {style!r}; accepted: {sorted(FOREST_STYLES)}")
+        raise ConfigError(f"unknown forest style {style!r}; accepted: {sorted(FOREST_STYLES)}")
     return dict(FOREST_STYLES[style]["densities"])
 
 

@@ -8,7 +8,7 @@
       reward    RewardConfig     weights of paper eq. (1)-(3) (rewards.py)
       forest    ForestConfig     the generated forests (forest_config.py)
 
-Each section's fields hold the only defaults (the paper's values where it gives one, SPEC §2-§4).
+Each section's fields hold the only defaults (the paper's values where it gives one, docs/DESIGN.md §2-§4).
 ``ForestNavEnv(**overrides)`` and the training config override them through
 :func:`sacfae.envs.config_tree.override` (dotted keys such as ``camera.width`` or nested mappings);
 unknown keys and bad values raise ``ConfigError`` naming the accepted ones. :data:`PRESETS` are
@@ -33,7 +33,7 @@ INITIAL_YAWS = ("zero", "random", "goal")
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """The navigation task (SPEC §3, paper §3.1 and §4.1)."""
+    """The navigation task (docs/DESIGN.md §3, paper §3.1 and §4.1)."""
 
     altitude: float = 2.0
     """Flight altitude (m) of home and goal: among the bushes and the sapling crowns."""
@@ -46,7 +46,7 @@ class TaskConfig:
     initial_yaw: str = "zero"
     """Start heading: "zero" (world +x), "random", or "goal" (facing it). The paper does not say."""
     success_radius: float = 1.0
-    """Success when the distance to the goal is below this (m) (SPEC §3)."""
+    """Success when the distance to the goal is below this (m) (docs/DESIGN.md §3)."""
     safety_distance: float = 0.3
     """Crash when the clearance to the nearest obstacle (ground included) is below this (m)."""
     min_altitude: float = 0.3
@@ -66,19 +66,19 @@ class TaskConfig:
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"TaskConfig.{name} must be a finite number > 0, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be a finite number > 0, got {value!r}")
         for name in ("max_steps", "goal_candidates"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
-                raise ValueError(f"TaskConfig.{name} must be an int >= 1, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be an int >= 1, got {value!r}")
         for name in ("goal_min_clearance", "min_altitude", "boundary_margin"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"TaskConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"TaskConfig.{name} must be a finite number >= 0, got {value!r}")
         if self.initial_yaw not in INITIAL_YAWS:
-            raise ValueError(f"TaskConfig.initial_yaw must be one of {list(INITIAL_YAWS)}, got {self.initial_yaw!r}")
+            raise ConfigError(f"TaskConfig.initial_yaw must be one of {list(INITIAL_YAWS)}, got {self.initial_yaw!r}")
         if not self.min_altitude < self.altitude < self.max_altitude:
-            raise ValueError("TaskConfig needs min_altitude < altitude < max_altitude, got "
+            raise ConfigError("TaskConfig needs min_altitude < altitude < max_altitude, got "
                              f"{self.min_altitude!r}, {self.altitude!r}, {self.max_altitude!r}")
 
 
@@ -89,7 +89,7 @@ ACCELS = ("bins", "bvh")
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The depth camera the drone carries (SPEC §2, paper §4.1)."""
+    """The depth camera the drone carries (docs/DESIGN.md §2, paper §4.1)."""
 
     width: int = 160
     """Depth image width (px)."""
@@ -118,20 +118,20 @@ class CameraConfig:
         for name in ("width", "height", "depth_period", "frame_stack"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
-                raise ValueError(f"CameraConfig.{name} must be an int >= 1, got {value!r}")
+                raise ConfigError(f"CameraConfig.{name} must be an int >= 1, got {value!r}")
         if not 0.0 < self.hfov_deg < 180.0:
-            raise ValueError(f"CameraConfig.hfov_deg must lie in (0, 180), got {self.hfov_deg!r}")
+            raise ConfigError(f"CameraConfig.hfov_deg must lie in (0, 180), got {self.hfov_deg!r}")
         if not (0.0 <= self.near < self.far and math.isfinite(self.far)):
-            raise ValueError(f"CameraConfig needs 0 <= near < far < inf, got near={self.near!r}, far={self.far!r}")
+            raise ConfigError(f"CameraConfig needs 0 <= near < far < inf, got near={self.near!r}, far={self.far!r}")
         if self.accel not in ACCELS:
-            raise ValueError(f"CameraConfig.accel must be one of {ACCELS}, got {self.accel!r}")
+            raise ConfigError(f"CameraConfig.accel must be one of {ACCELS}, got {self.accel!r}")
         if not isinstance(self.noise, NoiseConfig):
-            raise ValueError(f"CameraConfig.noise must be a NoiseConfig, got {self.noise!r}")
+            raise ConfigError(f"CameraConfig.noise must be a NoiseConfig, got {self.noise!r}")
 
 
 @dataclass(frozen=True)
 class NavConfig:
-    """Configuration of the forest navigation task (SPEC §3); see the module docstring."""
+    """Configuration of the forest navigation task (docs/DESIGN.md §3); see the module docstring."""
 
     task: TaskConfig = field(default_factory=TaskConfig)
     """Goals, success, crash and timeout."""

@@ -1,13 +1,13 @@
-"""Depth sensor noise (paper §4.1, SPEC §2).
+"""Depth sensor noise (paper §4.1, docs/DESIGN.md §2).
 
 The paper adds zero-mean Gaussian noise of variance 0.1 m² to the depth images. Here it is
 added in metres to the rendered z-depth and the result is clipped back to ``[near, far]``
-(SPEC §2: "applied in metres before clipping"; the renderer already reports misses as ``far``
+(docs/DESIGN.md §2: "applied in metres before clipping"; the renderer already reports misses as ``far``
 and too-near hits as ``near``, so clipping after the noise keeps the valid range). Optional
 extras, off by default: a range-proportional Gaussian term (std = ``range_std_ratio`` · depth,
 how stereo error grows with distance) and pixel dropout (each pixel independently replaced by
 ``dropout_value``, default ``far`` = "no return"). Every draw goes through the
-``torch.Generator`` passed in (STYLE.md #3), on the depth's device.
+``torch.Generator`` passed in (docs/DESIGN.md §8.3), on the depth's device.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 
 import torch
+
+from .config_tree import ConfigError
 
 
 @dataclass(frozen=True)
@@ -37,13 +39,13 @@ class NoiseConfig:
         for name in ("variance", "range_std_ratio"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"NoiseConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"NoiseConfig.{name} must be a finite number >= 0, got {value!r}")
         if not isinstance(self.enabled, bool):
-            raise ValueError(f"NoiseConfig.enabled must be true or false, got {self.enabled!r}")
+            raise ConfigError(f"NoiseConfig.enabled must be true or false, got {self.enabled!r}")
         if not (0.0 <= self.dropout < 1.0):
-            raise ValueError(f"NoiseConfig.dropout must lie in [0, 1), got {self.dropout!r}")
+            raise ConfigError(f"NoiseConfig.dropout must lie in [0, 1), got {self.dropout!r}")
         if self.dropout_value is not None and not math.isfinite(self.dropout_value):
-            raise ValueError(f"NoiseConfig.dropout_value must be finite or None, got {self.dropout_value!r}")
+            raise ConfigError(f"NoiseConfig.dropout_value must be finite or None, got {self.dropout_value!r}")
 
 
     @property

@@ -10,7 +10,7 @@ the encoder and actor are built from shapes (the weights do not change the laten
 ".[export]"``), ``policy.onnx``; checks that each export reproduces the eager deterministic action
 (max abs error <= 1e-5), and reports the latency of one action (batch 1) with
 ``torch.set_num_threads(1)`` / onnxruntime on one thread: the drone's budget is one action per
-control step, 20 Hz (SPEC §2), and the paper's target is above 15 Hz.
+control step, 20 Hz (docs/DESIGN.md §2), and the paper's target is above 15 Hz.
 """
 
 from __future__ import annotations
@@ -25,6 +25,9 @@ from tensordict import TensorDict
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from sacfae.envs.dynamics import DynamicsConfig
+from sacfae.envs.nav_config import CameraConfig
+from sacfae.envs.navigation import ACTION_DIM, STATE_DIM
 from sacfae.modules import ENCODERS, make_actor, make_detach_module, make_encoder_module
 from sacfae.modules.export import (
     EXPORT_FORMATS,
@@ -48,8 +51,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--output", type=Path, default=Path("runs/export"), help="folder for policy.pt / policy.onnx")
     p.add_argument("--formats", nargs="+", default=None, choices=EXPORT_FORMATS,
                    help="default: torchscript, and onnx when the export extra is installed")
-    p.add_argument("--in-shape", type=int, nargs=3, default=[4, 120, 160], metavar=("C", "H", "W"))
-    p.add_argument("--state-dim", type=int, default=9)
+    cam = CameraConfig()
+    p.add_argument("--in-shape", type=int, nargs=3, default=[cam.frame_stack, cam.height, cam.width],
+                   metavar=("C", "H", "W"))
+    p.add_argument("--state-dim", type=int, default=STATE_DIM)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--repeats", type=int, default=200)
     args = p.parse_args(argv)
@@ -76,9 +81,10 @@ def _modules(args):
     in_shape = tuple(args.in_shape)
     kw = {"variant": args.variant} if args.variant else {}
     encoder = make_encoder_module(args.encoder, in_shape, **kw)
-    # SPEC §3 command ranges for k = 1: vx, vy, vz [m/s], yaw rate [rad/s]
-    spec = Bounded(low=torch.tensor([-0.6, -2.0, -2.0, -1.6]),
-                   high=torch.tensor([3.0, 2.0, 2.0, 1.6]), shape=(4,))
+    # The default command ranges (docs/DESIGN.md §3): vx, vy, vz [m/s], yaw rate [rad/s]
+    (vx_lo, vx_hi), vy, vz, yaw = DynamicsConfig().command_limits()
+    spec = Bounded(low=torch.tensor([vx_lo, -vy, -vz, -yaw]), high=torch.tensor([vx_hi, vy, vz, yaw]),
+                   shape=(ACTION_DIM,))
     actor = make_actor(encoder.module.net.feature_dim, args.state_dim, spec)
     with torch.no_grad():  # give BatchNorm non-trivial running statistics
         encoder(TensorDict({"depth": torch.rand(16, *in_shape)}, [16]))

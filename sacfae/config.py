@@ -1,5 +1,5 @@
-"""The training config (STYLE #8): ONE typed tree of frozen dataclasses, a docstring per field,
-defaults in exactly one place (the field defaults are the paper's values, Table 1 / SPEC §6), the
+"""The training config (docs/DESIGN.md §8.8): ONE typed tree of frozen dataclasses, a docstring per field,
+defaults in exactly one place (the field defaults are the paper's values, Table 1 / docs/DESIGN.md §6), the
 env's own :class:`~sacfae.envs.NavConfig` as its ``env`` section, presets by name that override a
 few keys, and one parser (:mod:`sacfae.envs.config_tree`) for presets, ``--set KEY=VALUE``,
 ``--env KEY=VALUE`` and saved ``config.json`` files alike.
@@ -168,7 +168,8 @@ COLLECT_BACKENDS = ("local", "ray")
 @dataclass(frozen=True)
 class ReplayConfig:
     capacity: int = 25_600
-    """Replay capacity in transitions (Table 1: ≈ 50 episodes)."""
+    """Replay capacity in transitions (Table 1's 25,600: about 250 episodes at a ~100-step mean; the
+    text's "about 50" holds only for ~500-step episodes, docs/DESIGN.md §6)."""
     depth_dtype: str = "uint8"
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""

@@ -3,59 +3,31 @@
 :func:`fly_wave` re-seeds the env (when given a seed), resets every env, and steps the policy
 (deterministic: the tanh of the mean, no gradients) until the first ``count`` envs have finished
 their episode; envs that finish early idle (no partial resets: those would draw the next forest at
-a time that depends on the policy). It returns one :class:`Flight` per counted env: the env's
-episode statistics (``sacfae.envs.EPISODE_KEYS``), its goal, and what was asked to be recorded
-(path, depth stream, forest). The seeded evaluation (``sacfae.evaluation``), the trainer's
+a time that depends on the policy). It returns one :class:`~sacfae.results.Episode` per counted
+env: the env's episode statistics (``sacfae.envs.EPISODE_KEYS``), its goal, and what was asked to
+be recorded (path, depth stream, forest). The seeded evaluation (``sacfae.evaluation``), the trainer's
 periodic check and ``recipes/fly.py`` all fly through it; collection for training
 (``sacfae.collect``) samples actions and writes the replay instead.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Collection
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from .envs.depth_codec import depth_to_uint8
 from .envs.navigation import EPISODE_KEYS
+from .results import Episode
 
-__all__ = ["Flight", "PolicyError", "fly_wave", "depth_to_uint8"]
+__all__ = ["PolicyError", "fly_episodes", "fly_wave"]
 
 
 class PolicyError(ValueError):
     """A policy whose output the env cannot take (no action, wrong shape, NaN)."""
-
-
-@dataclass
-class Flight:
-    """One finished episode of a wave."""
-
-    slot: int
-    """The env (batch index) that flew it."""
-    stats: dict[str, float]
-    """``EPISODE_KEYS`` -> value, as reported by the env at the episode's end."""
-    goal: np.ndarray
-    """World goal position ``(3,)``."""
-    trajectory: np.ndarray | None = None
-    """World positions ``(T + 1, 3)``, the start included, if recorded."""
-    depth: np.ndarray | None = None
-    """Newest depth frame per control step ``(T, H, W)`` uint8 (:func:`depth_to_uint8`), if recorded."""
-    forest: dict[str, np.ndarray] | None = None
-    """This env's ``geom_type/geom_pos/geom_rot/geom_size`` (and triangles), if recorded."""
-
-    @property
-    def outcome(self) -> str:
-        for name in ("success", "crash", "timeout"):
-            if self.stats[name] >= 0.5:
-                return name
-        return "unknown"
-
-
-def depth_to_uint8(depth: torch.Tensor) -> np.ndarray:
-    """Normalised depth (depth / far in [0, 1]) -> uint8 0..255 (0 = near, 255 = far)."""
-    return (depth.clamp(0, 1) * 255).round().to(torch.uint8).cpu().numpy()
 
 
 def _forest(env, slot: int) -> dict[str, np.ndarray]:
@@ -68,12 +40,13 @@ def _forest(env, slot: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_action(td, num_envs: int) -> None:
+def _check_action(td, expected: tuple[int, ...]) -> None:
     action = td.get("action", None)
     if action is None:
         raise PolicyError(f"the policy did not write 'action'; it returned keys {list(td.keys())}")
-    if tuple(action.shape) != (num_envs, 4):
-        raise PolicyError(f"the policy's action has shape {tuple(action.shape)}; the env expects ({num_envs}, 4)")
+    if tuple(action.shape) != expected:
+        raise PolicyError(f"the policy's action has shape {tuple(action.shape)}; the env expects {expected} "
+                          "(its action_spec)")
     if not torch.isfinite(action).all():
         raise PolicyError("the policy produced a non-finite action (NaN or inf)")
 
@@ -81,7 +54,7 @@ def _check_action(td, num_envs: int) -> None:
 @torch.no_grad()
 def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, trajectories: bool = False,
              depth_slots: Collection[int] = (), forest_slots: Collection[int] = (),
-             on_done: Callable[[int], None] | None = None) -> list[Flight]:
+             on_done: Callable[[int], None] | None = None) -> list[Episode]:
     """Fly one wave; returns the flights of slots ``0 .. count - 1`` (module docstring).
 
     Args:
@@ -108,7 +81,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
     goals = env.goal.cpu().numpy().copy()
     forests = {s: _forest(env, s) for s in forest_slots if s < count}
     frames = {s: [] for s in depth_slots if s < count}
-    finished: dict[int, Flight] = {}
+    finished: dict[int, Episode] = {}
     steps = 0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         while active.any():
@@ -121,7 +94,7 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                 except (RuntimeError, ValueError, KeyError) as exc:  # shapes / keys of another env
                     raise PolicyError(f"the policy cannot act on this env's observations (depth "
                                       f"{tuple(td['depth'].shape)}, state {tuple(td['state'].shape)}): {exc}") from exc
-                _check_action(td, n)
+                _check_action(td, tuple(env.action_spec.shape))
             else:
                 td = policy(td)
             td = env.step(td)
@@ -134,14 +107,14 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                 for s in live:
                     paths[s].append(position[s].copy())
             if frames:
-                newest = depth_to_uint8(nxt.get("depth")[:, -1])
+                newest = depth_to_uint8(nxt.get("depth")[:, -1]).cpu().numpy()
                 for s in live:
                     if s in frames:
                         frames[s].append(newest[s])
             if done.any():
                 stats = {k: nxt.get(("episode", k)).reshape(n).cpu().numpy() for k in EPISODE_KEYS}
                 for s in torch.nonzero(done).flatten().tolist():
-                    finished[s] = Flight(
+                    finished[s] = Episode(
                         slot=s, stats={k: float(v[s]) for k, v in stats.items()}, goal=goals[s],
                         trajectory=np.stack(paths[s]) if trajectories else None,
                         depth=np.stack(frames[s]) if s in frames else None, forest=forests.get(s))
@@ -150,3 +123,23 @@ def fly_wave(env, policy, count: int | None = None, *, seed: int | None = None, 
                     on_done(int(done.sum()))
             td = step_mdp(td)
     return [finished[s] for s in range(count)]
+
+
+def fly_episodes(env, policy, episodes: int, seed_of_wave: Callable[[int], int], *, trajectories: bool = False,
+                 depth_episodes: int = 0, forest_episodes: int = 0,
+                 on_done: Callable[[int], None] | None = None) -> list[Episode]:
+    """The one wave loop: exactly ``episodes`` episodes, flown in waves of the env's batch size by
+    :func:`fly_wave`, wave ``w`` seeded with ``seed_of_wave(w)``. Episodes are numbered in wave order
+    (``index`` 0 .. episodes - 1, with ``wave`` and ``env_seed`` filled in); the first
+    ``depth_episodes`` / ``forest_episodes`` of them record their depth stream / forest."""
+    n = int(env.batch_size[0])
+    flown: list[Episode] = []
+    wave = 0
+    while len(flown) < episodes:
+        count, first, seed = min(n, episodes - len(flown)), len(flown), seed_of_wave(wave)
+        flights = fly_wave(env, policy, count, seed=seed, trajectories=trajectories,
+                           depth_slots=[s for s in range(count) if first + s < depth_episodes],
+                           forest_slots=[s for s in range(count) if first + s < forest_episodes], on_done=on_done)
+        flown += [dataclasses.replace(f, index=first + f.slot, wave=wave, env_seed=seed) for f in flights]
+        wave += 1
+    return flown
