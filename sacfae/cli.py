@@ -218,6 +218,10 @@ def build_evaluate_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env-from", type=Path, default=None, metavar="RUN",
                         help="fly in the env a training run used (its config.json), e.g. a controller beside "
                              "that run's policy; --checkpoint does this by itself")
+    parser.add_argument("--planner-latency", default=None, metavar="measured|MS",
+                        help="--policy ego|fast: a plan acts only once computed, MS milliseconds (or each call's "
+                             "measured time) after its observation (sacfae.planners.policy); default: the "
+                             "simulation waits for the planner")
     parser.add_argument("--threads", type=int, default=None,
                         help="torch CPU threads (1 is fastest for small batches on a busy machine)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -225,14 +229,32 @@ def build_evaluate_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _controllers():
-    from .planners import EGOPlanner, FastPlanner
+def _controllers(planner_latency=None):
+    from functools import partial
+
+    from .planners import EGOPlanner, FastPlanner, PlannerConfig
+    from .planners.policy import parse_latency
     from .policies import GoalSeekingPolicy, PolicyFactory, RandomPolicy
+
+    latency = parse_latency(planner_latency)
+    config = PlannerConfig(latency=latency)
+    tag = "" if latency is None else f", latency {'measured' if latency == 'measured' else f'{latency:g} ms'}"
+    built = _BUILT_PLANNERS
+    built.clear()
+
+    def planner(cls, env):
+        built.append(cls(env, config=config))
+        return built[-1]
 
     return {"goal": PolicyFactory("GoalSeeking", GoalSeekingPolicy.from_env),
             "random": PolicyFactory("Random", lambda env: RandomPolicy(env.action_spec)),
-            "ego": PolicyFactory(EGOPlanner.method, EGOPlanner),
-            "fast": PolicyFactory(FastPlanner.method, FastPlanner)}
+            "ego": PolicyFactory(EGOPlanner.method + tag, partial(planner, EGOPlanner)),
+            "fast": PolicyFactory(FastPlanner.method + tag, partial(planner, FastPlanner))}
+
+
+_BUILT_PLANNERS: list = []
+"""The planners the last ``_controllers()`` built (one per scene): their measured replanning times
+go into the evaluation's metrics.json (``config.planner_timing``)."""
 
 
 CONTROLLERS = ("goal", "random", "ego", "fast")
@@ -310,9 +332,14 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
         if args.threads is not None:
             torch.set_num_threads(args.threads)
         if args.checkpoint is not None:
+            if args.planner_latency is not None:
+                raise EvaluationError("--planner-latency applies to --policy ego or fast only")
             policy, name, env_config = _load_checkpoint(args.checkpoint, args.device)
         else:
-            policy, name = _controllers()[args.policy], _controllers()[args.policy].name
+            if args.planner_latency is not None and args.policy not in ("ego", "fast"):
+                raise EvaluationError("--planner-latency applies to --policy ego or fast only")
+            policy = _controllers(args.planner_latency)[args.policy]
+            name = policy.name
             env_config = None
             if args.env_from is not None:
                 if not (args.env_from / "config.json").is_file():
@@ -322,6 +349,12 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
                           num_envs=args.num_envs, env_config=env_config, env_overrides=env_overrides,
                           record_forests=args.plots, record_videos=args.videos, name=name,
                           progress=not args.no_progress)
+        if args.checkpoint is None and args.policy in ("ego", "fast") and _BUILT_PLANNERS:
+            calls = [ms for p in _BUILT_PLANNERS for ms in p.measured_ms]
+            result.config["planner_timing"] = {
+                "latency": _BUILT_PLANNERS[0].latency, "replanning_calls": len(calls),
+                "mean_ms": round(sum(calls) / len(calls), 2) if calls else None,
+                "max_ms": round(max(calls), 2) if calls else None}
     except (EvaluationError, ConfigError, ValueError) as exc:
         parser.error(str(exc))
     from .tables import format_table, format_table2

@@ -184,3 +184,62 @@ def test_planner_checks_its_env():
         from sacfae.planners.search import SearchConfig
 
         FastPlanner(ForestNavEnv(1), replace(PlannerConfig(), search=SearchConfig(depth=3)))
+
+
+def _actions(latency, steps=12, camera=None):
+    """Actions of an EGO-style planner over ``steps`` control steps of 2 small envs (32x24, no
+    noise), with the given latency."""
+    from sacfae.planners import PlannerConfig
+
+    env = ForestNavEnv(2, seed=0, forest={"density": "medium"},
+                       camera={"width": 32, "height": 24, "noise": {"variance": 0.0}, **(camera or {})})
+    env.set_seed(3)
+    td = env.reset()
+    policy = EGOPlanner(env, PlannerConfig(latency=latency))
+    out = []
+    for _ in range(steps):
+        td = policy(td)
+        out.append(td["action"].clone())
+        td = env.step(td)["next"]
+    return torch.stack(out), policy
+
+
+def test_planner_latency_zero_is_the_waiting_planner_and_a_fixed_latency_is_deterministic():
+    waiting, _ = _actions(None)
+    zero, _ = _actions(0)
+    assert torch.equal(waiting, zero)
+    late, policy = _actions(100.0)  # 100 ms = 2 control steps
+    again, _ = _actions(100.0)
+    assert torch.equal(late, again)  # fixed latency: deterministic
+    assert policy.fixed_steps == 2 and len(policy.measured_ms) > 0
+    # no plan in the first 2 steps: the drone holds its position (zero velocity command; it may
+    # turn toward the goal); then the first plan acts
+    from sacfae.envs.dynamics import command_to_action
+
+    hover = command_to_action(torch.zeros(2, 4), policy.dynamics)
+    assert torch.allclose(late[:2, :, :3], hover[:, :3].expand(2, 2, 3), atol=1e-6)
+    assert not torch.allclose(late[2, :, :3], hover[:, :3], atol=1e-3)
+    assert not torch.equal(late, waiting)
+
+
+def test_planner_latency_steps_and_parsing():
+    from sacfae.planners.policy import latency_steps, parse_latency
+
+    assert latency_steps(0.0, 0.05) == 0 and latency_steps(0.046, 0.05) == 1
+    assert latency_steps(0.05, 0.05) == 1 and latency_steps(0.081, 0.05) == 2
+    assert latency_steps(0.15000000001, 0.05) == 3
+    assert parse_latency("measured") == "measured" and parse_latency("60") == 60.0 and parse_latency(None) is None
+    for bad in ("-1", "soon", float("nan")):
+        with pytest.raises(ValueError, match="planner latency"):
+            parse_latency(bad)
+
+
+def test_planner_latency_measured_uses_each_calls_time(monkeypatch):
+    """'measured': k follows the wall time of the call (here faked: 120 ms -> 3 steps)."""
+    import sacfae.planners.policy as module
+
+    clock = iter(range(10_000))
+    monkeypatch.setattr(module.time, "perf_counter", lambda: next(clock) * 0.12)
+    _, policy = _actions("measured", steps=4)
+    assert policy.latency == "measured" and policy.measured_ms[0] == pytest.approx(120.0)
+    assert policy.countdown.max() <= 3

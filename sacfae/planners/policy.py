@@ -21,11 +21,30 @@ Every call (each control step, batched over the N envs):
 3. the drone tracks the spline: velocity command = the spline's velocity a little ahead plus a
    correction toward its position; heading toward the commanded velocity (the camera looks
    where the drone goes: no blind flight), both mapped back to actions by the env's command map.
+
+Planner latency (``PlannerConfig.latency``; ``sacfae-evaluate --planner-latency measured|<ms>``).
+By default (``None``) the simulation waits while the planner thinks: a plan made from the
+observation of step t steers step t, however long it took (46-81 ms of CPU per call against a
+50 ms control step, BENCHMARKS.md). With a latency, a plan made from the observation of step t is
+ready only k control steps later, k = ceil(latency / dt): steps t .. t+k-1 keep tracking the
+previous plan (the tracker's feedback runs at 20 Hz on the current state, as a trajectory server
+does), and at step t+k the new plan takes over at its own time k·dt, since its time origin is the
+moment its observation was taken. At an episode's start there is no previous plan: the drone
+hovers (zero command) until the first plan is ready. While a plan is being computed the env does
+not start another one (new depth frames are still fused into the map); with k <= 2 (latency up to
+100 ms at 20 Hz control and 10 Hz frames) this never happens. ``latency`` is
+
+- a number of milliseconds (``0`` = the default's behaviour): fixed k, deterministic;
+- ``"measured"``: the wall time of each batched replanning call (map fusion, distance field,
+  optimisation; all N envs of the call together) sets k for the plans of that call. It depends on
+  the machine and its load, so two runs differ; for a reproducible table use the measured mean
+  in milliseconds instead (:attr:`MapPlanner.measured_ms` keeps every call's time).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import torch
@@ -38,7 +57,7 @@ from .occupancy import MapConfig, OccupancyMap
 from .optimize import OptimizerConfig, optimize
 from .search import SearchConfig, kinodynamic_search
 
-__all__ = ["PlannerConfig", "MapPlanner", "EGOPlanner", "FastPlanner"]
+__all__ = ["PlannerConfig", "MapPlanner", "EGOPlanner", "FastPlanner", "parse_latency", "latency_steps"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +87,34 @@ class PlannerConfig:
     farther than this (m) from where the plan says it should be."""
     fast_reference_weight: float = 1.0
     """FAST-style: weight of staying near the searched path."""
+    latency: float | str | None = None
+    """Planner latency (module docstring): ``None`` (the simulation waits for the planner), a
+    number of milliseconds >= 0, or ``"measured"`` (each call's wall time)."""
+
+    def __post_init__(self):
+        parse_latency(self.latency)
+
+
+def parse_latency(value) -> float | str | None:
+    """``None``, ``"measured"`` or milliseconds (a number or a numeric string, >= 0); raises
+    ``ValueError`` otherwise. ``"none"`` reads as ``None``."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "")):
+        return None
+    if isinstance(value, str) and value.strip().lower() == "measured":
+        return "measured"
+    try:
+        ms = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"planner latency must be 'measured' or milliseconds >= 0, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(ms) or ms < 0:
+        raise ValueError(f"planner latency must be 'measured' or milliseconds >= 0, got {value!r}")
+    return ms
+
+
+def latency_steps(seconds: float, dt: float) -> int:
+    """Whole control steps a plan that took ``seconds`` arrives late: ceil(seconds / dt) (a
+    hair of float error below a whole step does not add one)."""
+    return max(0, math.ceil(seconds / dt - 1e-9))
 
 
 class MapPlanner(TensorDictModuleBase):
@@ -93,6 +140,14 @@ class MapPlanner(TensorDictModuleBase):
         self.since = torch.zeros(n, device=dev)  # seconds since the plan
         self.last_frame = None
         self.z_goal = torch.full((n,), nav.task.altitude, device=dev)
+        latency = parse_latency(cfg.latency)
+        self.latency = latency
+        self.fixed_steps = None if latency in (None, "measured") else latency_steps(latency / 1000.0, self.dt)
+        self.pending = torch.zeros_like(self.control)  # plans being "computed"
+        self.countdown = torch.full((n,), -1, dtype=torch.long, device=dev)  # steps until ready; -1: none
+        self.pending_age = torch.zeros(n, device=dev)  # its observation's age (s) when it takes over
+        self.measured_ms: list[float] = []
+        """Wall time (ms) of every replanning call (all envs of the call together)."""
 
     # -- the two planners differ only here ---------------------------------------------------
     def initial_points(self, start, goal, pos, vel):
@@ -120,15 +175,31 @@ class MapPlanner(TensorDictModuleBase):
         if fresh.any():
             self.map.reset(fresh)
         self.fresh = fresh
+        if self.latency is not None:
+            self._arrive(fresh, pos)
         if self.last_frame is None:
             new_frame = torch.ones_like(fresh)
         else:
             new_frame = fresh | (newest != self.last_frame).flatten(1).any(1)
         self.last_frame = newest.clone()
         if new_frame.any():
+            start = time.perf_counter()
             self.map.integrate(newest * self.far, pos, yaw, new_frame)
             self.map.update_window(pos)
-            self._replan(new_frame, pos, vel, acc, goal)
+            plan = new_frame if self.latency is None else new_frame & (self.countdown < 0)
+            if plan.any():
+                self._replan(plan, pos, vel, acc, goal)
+            if newest.device.type == "cuda":
+                torch.cuda.synchronize(newest.device)
+            self.measured_ms.append((time.perf_counter() - start) * 1000.0)
+            if self.latency is not None and plan.any():
+                steps = self.fixed_steps if self.fixed_steps is not None else latency_steps(
+                    self.measured_ms[-1] / 1000.0, self.dt)
+                self.countdown = torch.where(plan, torch.full_like(self.countdown, steps), self.countdown)
+                self.pending_age = torch.where(plan, torch.full_like(self.pending_age, steps * self.dt),
+                                               self.pending_age)
+                if steps == 0:
+                    self._arrive(torch.zeros_like(fresh), pos, tick=False)
         # Track the spline.
         t = (self.since + cfg.lookahead)[:, None]
         p_des = evaluate(self.control, cfg.knot, t)[:, 0]
@@ -156,9 +227,28 @@ class MapPlanner(TensorDictModuleBase):
         start = start_points(p0, v0, a0, cfg.knot)
         init, reference = self.initial_points(start, local, p0, v0)
         control = optimize(start, init, local, self.map.distance, cfg.knot, cfg.optimizer, reference)
-        self.control = torch.where(envs[:, None, None], control, self.control)
-        self.since = torch.where(envs, torch.zeros_like(self.since), self.since)
+        if self.latency is None:
+            self.control = torch.where(envs[:, None, None], control, self.control)
+            self.since = torch.where(envs, torch.zeros_like(self.since), self.since)
+        else:  # ready later (_arrive)
+            self.pending = torch.where(envs[:, None, None], control, self.pending)
 
+    def _arrive(self, fresh, pos, tick=True):
+        """With a latency, once per control step (``tick``): plans whose countdown ends now take
+        over (at their observation's age); envs that just started forget the previous episode's
+        plans and hover until their first."""
+        if fresh.any():
+            hover = pos[:, None, :].expand_as(self.control)
+            self.control = torch.where(fresh[:, None, None], hover, self.control)
+            self.countdown = torch.where(fresh, torch.full_like(self.countdown, -1), self.countdown)
+            self.since = torch.where(fresh, torch.zeros_like(self.since), self.since)
+        if tick:
+            self.countdown = torch.where(self.countdown > 0, self.countdown - 1, self.countdown)
+        ready = self.countdown == 0
+        if ready.any():
+            self.control = torch.where(ready[:, None, None], self.pending, self.control)
+            self.since = torch.where(ready, self.pending_age, self.since)
+            self.countdown = torch.where(ready, torch.full_like(self.countdown, -1), self.countdown)
 
     def _start_state(self, envs, pos, vel):
         """Position, velocity and acceleration a new plan starts from: the current plan's at this
