@@ -18,8 +18,19 @@ Stages, in order, for each encoder and training seed:
              --seed 0 --num-envs 10 --output OUT/eval_E_seedS`` (skipped when its ``metrics.json`` exists).
 Then the reference rows (``--references``, default all): the blind goal-seeking controller and
 the EGO- and FAST-style map planners (``sacfae.planners``), flown on the same episodes in the env
-the first run was trained with (``--env-from``), ``OUT/eval_goal|ego|fast``; and
-``sacfae-evaluate --compare`` writes ``OUT/comparison.md``.
+the first run was trained with (``--env-from``: same start poses, goals, dynamics, sensor noise,
+``task.initial_yaw``), ``OUT/eval_goal``; each planner once per ``--planner-cameras`` size
+(default: the learned rows' size and 160x120, the paper's camera; ``--env camera.width=..
+--env camera.height=..`` on top of the run's env), ``OUT/eval_ego_32x24``, ``OUT/eval_ego_160x120``,
+``OUT/eval_fast_...``; with ``--planner-latency MS|measured`` each of those once more with the
+planner's compute latency (``OUT/eval_ego_32x24_latency60ms``; ``sacfae.planners.policy``).
+``sacfae-evaluate --compare`` then writes ``OUT/comparison.md`` over every evaluation on disk,
+and ``--export DIR`` the result files (``sacfae.table2_export``).
+
+``--only reference`` runs only the reference rows (beside trainings another process runs; the
+first run's ``config.json`` must exist); ``--only eval`` evaluates only finished trainings.
+Every stage that runs records its command and git commit in ``OUT/provenance/<folder>.json``
+(``sacfae.table2_stages``).
 
 The same command continues an interrupted reproduction. Every method is evaluated with the same
 ``--eval-seed``, ``--eval-episodes``, ``--num-envs`` and device, so all rows fly the same forests
@@ -35,21 +46,23 @@ task with its resources, in parallel, retries failures, and reports every stage.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-from .checkpoint import CheckpointError, load_checkpoint
-from .cli import EXIT_INTERRUPTED, check_ray_installed, evaluate_main, train_main
-from .config import PRESETS, ConfigError
+from .cli import check_ray_installed, evaluate_main
+from .config import PRESETS, ConfigError, make_config
 from .modules.factories import ENCODERS
+from .planners.policy import parse_latency
+from .table2_ray import run_on_ray
+from .table2_stages import Stage, StageError, run_stage, run_state  # noqa: F401  (run_state: public before)
 from .tables import SCENES
 
 REFERENCES = ("goal", "ego", "fast")
 """Non-learned rows of the comparison: blind goal seeking and the two map planners."""
+PLANNERS = ("ego", "fast")
+KINDS = ("train", "eval", "reference")
+"""Stage kinds (``--only``)."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -72,6 +85,19 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="non-learned reference rows flown on the same episodes, comma list of "
                         f"{', '.join(REFERENCES)} (goal: blind goal seeking; ego / fast: the map planners)")
     p.add_argument("--no-baseline", action="store_true", help="no reference rows (same as --references '')")
+    p.add_argument("--planner-cameras", default="train,160x120",
+                   help="image sizes the map planners fly at, one row each: 'train' (the learned rows' size, "
+                        "from the first run's env) and/or WxH (default: train,160x120)")
+    p.add_argument("--planner-latency", default=None, metavar="measured|MS",
+                   help="also fly each planner row with this latency (sacfae-evaluate --planner-latency), as rows "
+                        "of their own (eval_<planner>_<WxH>_latency<MS>ms); default: no latency rows")
+    p.add_argument("--only", default=",".join(KINDS),
+                   help="run only these stage kinds, comma list of train, eval, reference (e.g. --only reference "
+                        "adds the reference rows beside trainings that another process runs); the comparison "
+                        "then covers every evaluation already on disk")
+    p.add_argument("--export", type=Path, default=None, metavar="DIR",
+                   help="at the end, export the results (sacfae.table2_export: per-row metrics and episodes, "
+                        "commands.txt, comparison.md, table2_sr.png, fig6_training_return.png, claims.md) to DIR")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local: the stages one after another in this process; ray: every stage a Ray task "
                         "(a GPU each with --device cuda), in parallel where the resources allow")
@@ -108,6 +134,18 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--cpus-per-stage must be > 0, got {args.cpus_per_stage}")
     if args.address is not None and args.backend != "ray":
         p.error("--address needs --backend ray")
+    args.only = [k.strip() for k in args.only.split(",") if k.strip()]
+    if not args.only or any(k not in KINDS for k in args.only):
+        p.error(f"--only: accepted kinds are {', '.join(KINDS)}, got {args.only!r}")
+    try:
+        args.planner_latency = parse_latency(args.planner_latency)
+    except ValueError as err:
+        p.error(f"--planner-latency: {err}")
+    try:
+        args.train_camera = _train_camera(args)
+        args.planner_cameras = _cameras(args.planner_cameras, args.train_camera)
+    except (ValueError, ConfigError) as err:
+        p.error(str(err))
     if args.backend == "ray":
         try:
             check_ray_installed("--backend ray")
@@ -116,37 +154,60 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-def run_state(folder: Path, episodes: int | None = None) -> str:
-    """'new' (no run there), 'done' (reached ``episodes``, default its config's) or 'partial'
-    (resume it)."""
-    if not (folder / "checkpoint.pt").exists():
-        return "new"
-    try:
-        payload = load_checkpoint(folder)
-    except CheckpointError:
-        return "partial"  # let --resume report what is wrong with it
-    target = episodes or json.loads((folder / "config.json").read_text())["train"]["episodes"]
-    return "done" if payload["counters"]["episodes"] >= target else "partial"
+def _train_camera(args) -> tuple[int, int]:
+    """(width, height) of the learned rows' images: the preset's, with ``--set`` applied."""
+    pairs = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if sep:
+            pairs[key.strip()] = value.strip()
+    camera = make_config(args.preset, {k: v for k, v in pairs.items() if k.startswith("env.camera.")}).env.camera
+    return camera.width, camera.height
 
 
-@dataclass(frozen=True)
-class Stage:
-    """One step of the plan: ``kind`` is ``train``, ``eval`` or ``reference``; ``after`` is the
-    training folder whose run it needs first (an evaluation its checkpoint, a reference row the
-    env config of the first run), or ``None``."""
+def _cameras(text: str, train: tuple[int, int]) -> list[tuple[int, int]]:
+    out = []
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        if item == "train":
+            size = train
+        else:
+            w, sep, h = item.lower().partition("x")
+            if not (sep and w.isdigit() and h.isdigit() and int(w) > 0 and int(h) > 0):
+                raise ValueError(f"--planner-cameras: {item!r} is neither 'train' nor WxH (e.g. 160x120)")
+            size = (int(w), int(h))
+        if size not in out:
+            out.append(size)
+    if not out:
+        raise ValueError("--planner-cameras: give at least one of train, WxH")
+    return out
 
-    kind: str
-    folder: Path
-    argv: list[str]
-    after: Path | None = None
 
-
-class StageError(RuntimeError):
-    """A stage's command exited with an error (the Ray backend retries these)."""
+def reference_rows(args) -> list[tuple[str, list[str]]]:
+    """``(folder name, extra sacfae-evaluate arguments)`` of each reference row: ``eval_goal``
+    (blind: its camera is the learned rows'), and per planner and camera size
+    ``eval_<planner>_<W>x<H>`` (+ ``_latency<MS>ms`` / ``_latency_measured`` with
+    ``--planner-latency``)."""
+    rows = []
+    for name in args.references:
+        if name not in PLANNERS:
+            rows.append((f"eval_{name}", ["--policy", name]))
+            continue
+        for w, h in args.planner_cameras:
+            camera = [] if (w, h) == args.train_camera else ["--env", f"camera.width={w}", "--env", f"camera.height={h}"]
+            base = f"eval_{name}_{w}x{h}"
+            rows.append((base, ["--policy", name, *camera]))
+            if args.planner_latency is not None:
+                lat = args.planner_latency
+                tag = "latency_measured" if lat == "measured" else f"latency{lat:g}ms"
+                rows.append((f"{base}_{tag}", ["--policy", name, *camera, "--planner-latency",
+                                                    "measured" if lat == "measured" else f"{lat:g}"]))
+    return rows
 
 
 def stages(args) -> list[Stage]:
-    """Every stage of the reproduction, in order."""
+    """Every stage of the reproduction, in order (``--only`` filters them in :func:`main`)."""
     out = args.output
     plan: list[Stage] = []
     for encoder in args.encoders:
@@ -164,9 +225,9 @@ def stages(args) -> list[Stage]:
             plan.append(Stage("eval", evaluation, evaluation_argv(args, ["--checkpoint", str(ckpt)], evaluation),
                               after=run))
     first_run = next((st.folder for st in plan if st.kind == "train"), None)
-    for name in args.references:
-        folder = out / f"eval_{name}"
-        argv = evaluation_argv(args, ["--policy", name], folder)
+    for name, source in reference_rows(args):
+        folder = out / name
+        argv = evaluation_argv(args, source, folder)
         if first_run is not None:  # fly the env the agents were trained in
             argv += ["--env-from", str(first_run)]
         plan.append(Stage("reference", folder, argv, after=first_run))
@@ -180,43 +241,12 @@ def evaluation_argv(args, source: list[str], output: Path) -> list[str]:
             "--num-envs", str(args.num_envs), "--device", args.device, "--output", str(output), "--overwrite"]
 
 
-def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> float:
-    """Run one stage unless its results exist (a finished training, an evaluation's
-    ``metrics.json``); a training left unfinished resumes from its checkpoint. Returns the
-    seconds it took (0 when kept); raises :class:`StageError` when its command fails."""
-    argv = stage.argv
-    if stage.kind == "train":
-        state = run_state(stage.folder, episodes)
-        if state == "done":
-            print(f"{label} train {stage.folder}: finished earlier, kept", flush=True)
-            return 0.0
-        if state == "partial":
-            argv = ["--resume", str(stage.folder), "--device", device]
-            if episodes is not None:
-                argv += ["--episodes", str(episodes)]
-    elif (stage.folder / "metrics.json").exists():
-        print(f"{label} eval {stage.folder}: done earlier, kept", flush=True)
-        return 0.0
-    command = "sacfae-train" if stage.kind == "train" else "sacfae-evaluate"
-    print(f"{label} {command} {shlex.join(argv)}", flush=True)
-    t0 = time.perf_counter()
-    try:
-        rc = train_main(argv) if stage.kind == "train" else evaluate_main(argv)
-    except SystemExit as exc:  # argparse errors and explicit exits
-        rc = exc.code if isinstance(exc.code, int) else 2
-    if rc and not (stage.kind == "train" and rc == EXIT_INTERRUPTED):
-        raise StageError(f"{label} {command} {shlex.join(argv)} exited with {rc}")
-    seconds = time.perf_counter() - t0
-    print(f"{label} {stage.kind} {stage.folder}: {seconds:.0f} s", flush=True)
-    return seconds
-
-
 def run_local(plan: list[Stage], args) -> None:
     """The stages one after another; the first failure stops the reproduction."""
     for i, stage in enumerate(plan, 1):
         label = f"[{i}/{len(plan)}]"
         if args.dry_run:
-            print(f"{label} {'sacfae-train' if stage.kind == 'train' else 'sacfae-evaluate'} {shlex.join(stage.argv)}")
+            print(f"{label} {stage.command} {shlex.join(stage.argv)}")
             continue
         try:
             run_stage(stage, label, args.episodes, args.device)
@@ -228,22 +258,39 @@ def main(argv=None) -> Path:
     args = parse_args(argv)
     if args.backend == "ray":
         args.output = args.output.resolve()  # Ray workers may start in another directory
-    plan = stages(args)
+    full = stages(args)
+    plan = [st for st in full if st.kind in args.only]
+    if "train" not in args.only and not args.dry_run:
+        # Trainings another process runs: a reference row needs the first run's config.json; an
+        # evaluation waits for its training to finish (it would score an unfinished run).
+        kept = []
+        for st in plan:
+            if st.kind == "reference" and st.after is not None and not (st.after / "config.json").is_file():
+                sys.exit(f"{st.folder.name} flies the env of {st.after}, which holds no config.json yet: start "
+                         "its training first (or run without --only)")
+            if st.kind == "eval" and run_state(st.after, args.episodes) != "done":
+                print(f"eval {st.folder}: skipped, its training {st.after} has not finished", flush=True)
+                continue
+            kept.append(st)
+        plan = kept
     if not args.dry_run:
         args.output.mkdir(parents=True, exist_ok=True)
     if args.backend == "ray" and not args.dry_run:
-        from .table2_ray import run_on_ray
-
         failed = run_on_ray(plan, args)
     else:
         run_local(plan, args)
         failed = []
-    evals = [st.folder for st in plan if st.kind != "train" and st.folder not in failed]
+    evals = [st.folder for st in full if st.kind != "train" and st.folder not in failed
+             and (args.dry_run or (st.folder / "metrics.json").is_file())]
     compare = ["--compare", *map(str, evals), "--output", str(args.output)]
     print(f"sacfae-evaluate {shlex.join(compare)}")
     if not args.dry_run and evals:
         evaluate_main(compare)
         print(f"wrote {args.output / 'comparison.md'}")
+    if args.export is not None and not args.dry_run:
+        from .table2_export import export
+
+        export(args.output, args.export)
     if failed:
         sys.exit(f"{len(failed)} stage(s) failed (listed above); finished stages are kept: run the same command "
                  "again to retry the rest")

@@ -15,11 +15,20 @@ so the skip / resume logic and the folder layout are the same.
 - Where: ``ray.init()`` on this machine by default, ``--address`` joins a running cluster. On a
   cluster, ``--output`` must be a folder every node sees (a shared file system) and the project
   must be installed on every node.
+- Resources the cluster lacks: before submitting anything, a stage's request (CPUs, one GPU with
+  ``--device cuda``) is checked against ``ray.cluster_resources()``; one that no node can give
+  (``--device cuda`` on a machine without a GPU) stops the grid at once with one line and exit
+  code 2, instead of Ray waiting forever for a node that never comes.
+
+``sacfae.table2_stages`` holds what this module shares with ``sacfae.table2`` (which imports this
+one): no import cycle.
 """
 
 from __future__ import annotations
 
-from .table2 import Stage, StageError, run_stage
+import sys
+
+from .table2_stages import Stage, StageError, run_stage
 
 
 def _stage_task(stage: Stage, label: str, episodes, device: str, threads: int, *needed) -> float:
@@ -30,6 +39,19 @@ def _stage_task(stage: Stage, label: str, episodes, device: str, threads: int, *
     return run_stage(stage, label, episodes, device)
 
 
+def check_resources(available: dict, cpus: float, gpus: int, device: str) -> None:
+    """Exit 2 with one line when one stage asks for more than the cluster holds (Ray would wait
+    for it forever)."""
+    lacking = [f"{need:g} {name}" for name, need in (("CPU", cpus), ("GPU", gpus))
+               if need > 0 and available.get(name, 0) < need]
+    if lacking:
+        have = f"{available.get('CPU', 0):g} CPUs, {available.get('GPU', 0):g} GPUs"
+        hint = " (--device cuda needs a GPU in the cluster; use --device cpu here)" if gpus else " (lower --cpus-per-stage)"
+        print(f"error: each stage asks Ray for {' and '.join(lacking)}, but the cluster has {have}{hint}",
+              file=sys.stderr, flush=True)
+        sys.exit(2)
+
+
 def run_on_ray(plan: list[Stage], args) -> list:
     """Run ``plan`` as Ray tasks; returns the folders of the stages that produced no result."""
     import ray
@@ -37,6 +59,7 @@ def run_on_ray(plan: list[Stage], args) -> list:
     if not ray.is_initialized():
         ray.init(address=args.address, include_dashboard=False, log_to_driver=True)
     gpus = 1 if str(args.device).startswith("cuda") else 0
+    check_resources(ray.cluster_resources(), args.cpus_per_stage, gpus, args.device)
     task = ray.remote(num_cpus=args.cpus_per_stage, num_gpus=gpus, max_retries=args.retries,
                       retry_exceptions=[StageError])(_stage_task)
     threads = max(1, int(args.cpus_per_stage))
