@@ -1,8 +1,9 @@
 """Build encoders and decoders by name, and wrap them as TensorDictModules with configurable keys.
 
 Names (``ENCODERS``): "fae" -> :class:`FocusEncoder` / :class:`FocusDecoder` (the paper),
-"rae" -> :class:`RAEEncoder` / :class:`RAEDecoder` (SAC-AE), "cnn" -> :class:`CNNEncoder` (no
-decoder), "vit" -> :class:`ViTEncoder` (no decoder). Extra keyword arguments go to the class
+"rae" -> :class:`RAEEncoder` / :class:`RAEDecoder` (SAC-AE; Table 2's SAC_RAE), "cnn" -> :class:`CNNEncoder`
+(no decoder), "vit" -> :class:`ViTEncoder` (no decoder), "rae_deep" -> :class:`DeepRAEEncoder` /
+:class:`DeepRAEDecoder` (a variant of SAC_RAE that downsamples at every layer, ``sacfae.modules.rae``). Extra keyword arguments go to the class
 (e.g. ``stages=``, ``variant=`` for "fae"; ``strides=`` for "rae"/"cnn"; ``patch_size=`` for
 "vit"); pass the decoder the same ones as its encoder so that the two mirror each other.
 
@@ -19,7 +20,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from .fae import FocusDecoder, FocusEncoder
-from .rae import CNNEncoder, RAEDecoder, RAEEncoder
+from .rae import CNNEncoder, DeepRAEDecoder, DeepRAEEncoder, RAEDecoder, RAEEncoder
 from .vit import ViTEncoder
 
 __all__ = [
@@ -33,8 +34,9 @@ __all__ = [
     "Detach",
 ]
 
-_ENCODER_CLASSES = {"fae": FocusEncoder, "rae": RAEEncoder, "cnn": CNNEncoder, "vit": ViTEncoder}
-_DECODER_CLASSES = {"fae": FocusDecoder, "rae": RAEDecoder, "cnn": None, "vit": None}
+_ENCODER_CLASSES = {"fae": FocusEncoder, "rae": RAEEncoder, "cnn": CNNEncoder, "vit": ViTEncoder,
+                    "rae_deep": DeepRAEEncoder}
+_DECODER_CLASSES = {"fae": FocusDecoder, "rae": RAEDecoder, "cnn": None, "vit": None, "rae_deep": DeepRAEDecoder}
 ENCODERS = tuple(_ENCODER_CLASSES)
 
 

@@ -22,6 +22,14 @@ does not own its losses):
 
 ``CNNEncoder`` is the same conv stack and head; SAC_CNN trains it from the critic alone (no
 decoder), so ``make_decoder("cnn", ...)`` returns None.
+
+Which one is Table 2's SAC_RAE. SAC-AE's encoder, and so ``rae`` (the default, and the row the
+grid reports as SAC_RAE), downsamples once: one stride-2 conv, then stride 1. The paper (§5)
+writes that SAC_RAE "performs multiple downsampling procedures"; ``rae_deep``
+(:class:`DeepRAEEncoder` / :class:`DeepRAEDecoder`, ``model.encoder=rae_deep``) is that reading, a
+variant row: the same 4 convs of 32 channels and the same head, with stride 2 at every layer the
+resolution allows (:func:`deep_strides`): 4 downsamplings at 120x160 (feature map 32x6x9), 3 at
+24x32 (32x1x2; the third conv keeps stride 1 so the fourth still fits). Its decoder mirrors it.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ from torch import nn
 
 from .common import LatentHead, check_batch, check_features, check_in_shape, probe_shapes
 
-__all__ = ["RAEEncoder", "RAEDecoder", "CNNEncoder"]
+__all__ = ["RAEEncoder", "RAEDecoder", "CNNEncoder", "DeepRAEEncoder", "DeepRAEDecoder", "deep_strides"]
 
 _KERNEL = 3
 
@@ -149,3 +157,41 @@ class RAEDecoder(nn.Module):
                 f"RAEDecoder expects (B, {self.feature_dim}), got shape {tuple(z.shape)}"
             )
         return self.deconvs(self.fc(z))
+
+
+def deep_strides(in_shape: Sequence[int], num_layers: int = 4) -> tuple[int, ...]:
+    """Stride 2 at every layer the resolution allows: layer i gets stride 2 unless its output
+    would be too small for the remaining layers to run at stride 1 (each 3x3 conv without padding
+    takes 2 pixels), decided on the smaller image side. (4, 120, 160) -> (2, 2, 2, 2);
+    (4, 24, 32) -> (2, 2, 1, 2)."""
+    in_shape = check_in_shape(in_shape, "deep_strides")
+    if not isinstance(num_layers, int) or num_layers < 1:
+        raise ValueError(f"deep_strides: num_layers must be a positive int, got {num_layers!r}")
+    size = min(in_shape[1:])
+    strides = []
+    for i in range(num_layers):
+        remaining = num_layers - 1 - i
+        halved = (size - _KERNEL) // 2 + 1
+        s = 2 if size >= _KERNEL and halved >= 2 * remaining + 1 else 1
+        strides.append(s)
+        size = (size - _KERNEL) // s + 1
+    return tuple(strides)
+
+
+class DeepRAEEncoder(RAEEncoder):
+    """The RAE variant that downsamples at every layer the resolution allows (module docstring,
+    :func:`deep_strides`); ``strides`` given explicitly override that."""
+
+    def __init__(self, in_shape: Sequence[int], feature_dim: int = 384, num_layers: int = 4,
+                 num_filters: int = 32, strides: Sequence[int] | None = None):
+        strides = deep_strides(in_shape, num_layers) if strides is None else strides
+        super().__init__(in_shape, feature_dim, num_layers, num_filters, strides)
+
+
+class DeepRAEDecoder(RAEDecoder):
+    """The mirror of :class:`DeepRAEEncoder` (same arguments)."""
+
+    def __init__(self, in_shape: Sequence[int], feature_dim: int = 384, num_layers: int = 4,
+                 num_filters: int = 32, strides: Sequence[int] | None = None):
+        strides = deep_strides(in_shape, num_layers) if strides is None else strides
+        super().__init__(in_shape, feature_dim, num_layers, num_filters, strides)

@@ -498,7 +498,8 @@ def plot_training_return(grid: Path, path: Path, window: int = 25) -> Path | Non
             records.append({"encoder": enc, "episode": int(c["episode"][i]), "mean": round(float(c["mean"][i]), 4),
                             "std": round(float(c["std"][i]), 4), "min": round(float(c["min"][i]), 4),
                             "max": round(float(c["max"][i]), 4), "seeds": int(c["seeds"][i])})
-    ax.plot([], [], color="#999999", lw=6, alpha=0.3, label="band: min-max over the seeds")
+    if any(len(c["runs"]) > 1 for c in curves.values()):
+        ax.plot([], [], color="#999999", lw=6, alpha=0.3, label="band: min-max over the seeds")
     ax.set_xlabel("training episode")
     ax.set_ylabel(f"training return (trailing mean over {window} episodes)")
     ax.grid(alpha=0.3)

@@ -158,9 +158,9 @@ def test_tensordict_wrappers_take_leading_batch_dims_and_keys():
 
 
 def test_bad_arguments_raise_with_accepted_values():
-    with pytest.raises(ValueError, match="accepted: \\('fae', 'rae', 'cnn', 'vit'\\)"):
+    with pytest.raises(ValueError, match="accepted: \\('fae', 'rae', 'cnn', 'vit', 'rae_deep'\\)"):
         make_encoder("resnet", (4, 64, 96))
-    assert ENCODERS == ("fae", "rae", "cnn", "vit")
+    assert ENCODERS == ("fae", "rae", "cnn", "vit", "rae_deep")
     with pytest.raises(ValueError, match="4 focus stages need .* at most 3 stages"):
         FocusEncoder((4, 120, 160), stages=4)
     with pytest.raises(ValueError, match="divisible by 4"):
@@ -188,3 +188,32 @@ def test_encoders_refuse_depth_of_another_dtype(dtype, hint):
         enc = make_encoder(name, (4, 24, 32), 16)
         with pytest.raises(ValueError, match=rf"takes torch.float32 depth in \[0, 1\].*{hint}"):
             enc(torch.zeros(2, 4, 24, 32, dtype=dtype))
+
+
+@pytest.mark.parametrize("shape, strides, feature_map", [((4, 24, 32), (2, 2, 1, 2), (32, 1, 2)),
+                                                         ((4, 120, 160), (2, 2, 2, 2), (32, 6, 9))])
+def test_deep_rae_downsamples_at_every_layer_the_resolution_allows(shape, strides, feature_map):
+    """The rae_deep variant (several stride-2 convs) at the laptop and the paper resolution; its
+    decoder mirrors it back to the input shape; the default rae is unchanged (one stride-2 conv)."""
+    from sacfae.modules.rae import DeepRAEDecoder, DeepRAEEncoder, deep_strides
+
+    assert deep_strides(shape) == strides
+    enc = make_encoder("rae_deep", shape, feature_dim=8)
+    dec = make_decoder("rae_deep", shape, feature_dim=8)
+    assert isinstance(enc, DeepRAEEncoder) and isinstance(dec, DeepRAEDecoder)
+    assert enc.strides == strides and enc.conv_output_shape == feature_map
+    x = torch.rand(2, *shape)
+    z = enc(x)
+    assert z.shape == (2, 8) and dec(z).shape == (2, *shape)
+    assert dec.strides == enc.strides
+    assert make_encoder("rae", shape, feature_dim=8).strides == (2, 1, 1, 1)
+
+
+def test_deep_rae_trains_in_the_smoke_config():
+    from sacfae.builders import build_agent, build_env, env_specs
+    from sacfae.config import make_config
+
+    cfg = make_config("smoke", {"model.encoder": "rae_deep"})
+    env = build_env(cfg, "cpu", num_envs=1)
+    agent = build_agent(cfg, env_specs(env), "cpu")
+    assert agent.decoder is not None and agent.encoder.module.net.strides == (2, 2, 1, 2)
