@@ -60,3 +60,60 @@ def test_bad_flags(argv, message, capsys):
     with pytest.raises(SystemExit):
         recipe().parse_args(argv)
     assert message in capsys.readouterr().err
+
+
+def test_dry_run_lists_the_reference_rows_at_both_cameras_and_with_latency(tmp_path, capsys):
+    out = tmp_path / "plan"
+    recipe().main(["--dry-run", "--preset", "laptop", "--encoders", "fae,rae_deep", "--output", str(out),
+                   "--planner-latency", "60"])
+    printed = capsys.readouterr().out
+    for row in ("eval_goal", "eval_ego_32x24", "eval_ego_160x120", "eval_fast_32x24", "eval_fast_160x120",
+                "eval_ego_32x24_latency60ms", "eval_fast_160x120_latency60ms"):
+        assert f"--output {out / row} " in printed, row
+    assert "--env camera.width=160 --env camera.height=120" in printed
+    assert "--planner-latency 60 " in printed and f"--env-from {out / 'fae_seed0'}" in printed
+    assert "--encoder rae_deep" in printed
+
+
+def test_only_reference_waits_for_the_first_runs_config(tmp_path, capsys):
+    with pytest.raises(SystemExit, match="holds no config.json yet"):
+        recipe().main(["--preset", "smoke", "--encoders", "cnn", "--only", "reference", "--output", str(tmp_path)])
+
+
+def test_ray_stages_asking_for_a_gpu_the_cluster_lacks_fail_at_once(capsys):
+    """--device cuda on a cluster without GPUs: one line, exit 2, nothing submitted (Ray would
+    otherwise wait forever for a GPU node)."""
+    import sys
+    import types
+
+    from sacfae.table2_ray import check_resources, run_on_ray
+
+    submitted = []
+    fake = types.SimpleNamespace(is_initialized=lambda: True, cluster_resources=lambda: {"CPU": 2.0},
+                                 remote=lambda **kw: submitted.append(kw))
+    args = types.SimpleNamespace(device="cuda", cpus_per_stage=1.0, retries=0, address=None, episodes=None)
+    saved = sys.modules.get("ray")
+    sys.modules["ray"] = fake
+    try:
+        with pytest.raises(SystemExit) as exc:
+            run_on_ray([], args)
+    finally:
+        if saved is None:
+            del sys.modules["ray"]
+        else:
+            sys.modules["ray"] = saved
+    assert exc.value.code == 2 and not submitted
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "1 GPU" in err and "0 GPUs" in err
+    check_resources({"CPU": 2.0, "GPU": 1.0}, 1.0, 1, "cuda")  # enough: returns
+    with pytest.raises(SystemExit):
+        check_resources({"CPU": 2.0}, 4.0, 0, "cpu")
+
+
+def test_no_import_cycle_between_the_grid_and_its_ray_backend():
+    import ast
+    from pathlib import Path
+
+    source = Path(recipe().__file__).with_name("table2_ray.py").read_text()
+    imported = {n.module for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ImportFrom)}
+    assert "table2" not in imported and "sacfae.table2" not in imported

@@ -1,0 +1,88 @@
+"""The Table 2 grid end to end on the smoke preset (2 encoders x 2 seeds, one scene, 2 episodes):
+stages with provenance, then the export (per-row files, commands.txt, comparison.md, the SR figure,
+Fig. 6, claims)."""
+
+import csv
+import json
+
+import pytest
+import torch
+
+import sacfae.table2
+from sacfae.table2_export import discover, training_curves
+
+
+@pytest.fixture(scope="module")
+def grid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("grid")
+    out, results = root / "t2", root / "results"
+    sacfae.table2.main(["--preset", "smoke", "--encoders", "cnn,fae", "--seeds", "0,1", "--scenes", "simple",
+                        "--eval-episodes", "2", "--num-envs", "2", "--references", "goal,ego",
+                        "--planner-cameras", "train", "--planner-latency", "100", "--output", str(out),
+                        "--export", str(results)])
+    return out, results
+
+
+def test_export_writes_every_result_file(grid):
+    out, results = grid
+    rows = ["eval_cnn_seed0", "eval_cnn_seed1", "eval_fae_seed0", "eval_fae_seed1", "eval_goal",
+            "eval_ego_32x24", "eval_ego_32x24_latency100ms"]
+    for row in rows:
+        for name in ("metrics.json", "episodes.csv", "provenance.json"):
+            assert (results / row / name).is_file(), (row, name)
+    for name in ("commands.txt", "comparison.md", "table2_sr.png", "table2_sr.csv", "fig6_training_return.png",
+                 "fig6_training_return.csv", "claims.md", "claims.json"):
+        assert (results / name).is_file(), name
+    commands = (results / "commands.txt").read_text()
+    assert "sacfae-train --preset smoke --encoder fae" in commands and "commit: " in commands
+    assert "--planner-latency 100" in commands
+    record = json.loads((out / "provenance" / "cnn_seed0.json").read_text())["runs"][0]
+    assert record["exit_code"] == 0 and record["argv"][0] == "sacfae-train"
+    assert not (out / "cnn_seed0" / "provenance.json").exists()  # run folders hold only their run's files
+    text = (results / "comparison.md").read_text()
+    for label in ("SAC_FAE (paper)", "**SAC_FAE, 2 seeds (mean)** (ours)", "SAC_FAE seed 0 (ours)",
+                  "SAC_FAE seed 1 (ours)", "SAC_CNN seed 1 (ours)", "EGO-style planner (32x24, latency 100 ms) (ours)",
+                  "blind goal seeking (ours)", "## simple (95 % intervals)"):
+        assert label in text, label
+    timing = json.loads((results / "eval_ego_32x24_latency100ms" / "metrics.json").read_text())["config"]
+    assert timing["planner_timing"]["latency"] == 100.0 and timing["planner_timing"]["replanning_calls"] > 0
+
+
+def test_claims_pair_the_rows_and_give_a_verdict(grid):
+    _, results = grid
+    items = json.loads((results / "claims.json").read_text())
+    by = {(c["claim"], c["scene"]): c for c in items}
+    cnn = by[("SAC_FAE vs SAC_CNN", "simple")]
+    assert cnn["paper_difference"] == pytest.approx(0.26) and cnn["seeds_fae"] == 2 and cnn["episodes"] == 2
+    assert cnn["low"] <= cnn["difference"] <= cnn["high"]
+    assert cnn["verdict"] in ("reproduced", "reversed", "not resolved at this scale")
+    assert ("SAC_FAE vs EGO-style planner (32x24, latency 100 ms)", "simple") in by
+    assert "Verdict" in (results / "claims.md").read_text()
+
+
+def test_fig6_is_the_mean_of_the_seeds_with_a_band(grid):
+    out, results = grid
+    curves = training_curves(out, window=2)
+    assert set(curves) == {"fae", "cnn"} and curves["fae"]["runs"] == [0, 1]
+    c = curves["fae"]
+    assert (c["min"] <= c["mean"] + 1e-9).all() and (c["mean"] <= c["max"] + 1e-9).all()
+    with open(results / "fig6_training_return.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["encoder"] for r in rows} == {"fae", "cnn"} and rows[0]["seeds"] == "2"
+    assert [r.name for r in discover(out)][:4] == ["eval_fae_seed0", "eval_fae_seed1", "eval_cnn_seed0",
+                                                   "eval_cnn_seed1"]
+
+
+def test_every_camera_size_flies_the_same_starts_and_goals():
+    """The planners at 160x120 fly the learned rows' episodes: forests, starts and goals do not
+    depend on the image size (only the per-pixel noise does)."""
+    from sacfae.envs import ForestNavEnv
+
+    seen = []
+    for w, h in ((32, 24), (160, 120)):
+        env = ForestNavEnv(3, seed=5, forest={"density": "medium"}, camera={"width": w, "height": h},
+                           task={"initial_yaw": "goal"})
+        env.set_seed(11)
+        env.reset()
+        seen.append((env.goal.clone(), env.drone.pos.clone()))
+    assert torch.equal(seen[0][0], seen[1][0]) and torch.equal(seen[0][1], seen[1][1])
