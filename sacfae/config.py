@@ -168,7 +168,8 @@ COLLECT_BACKENDS = ("local", "ray")
 @dataclass(frozen=True)
 class ReplayConfig:
     capacity: int = 25_600
-    """Replay capacity in transitions (Table 1: ≈ 50 episodes)."""
+    """Replay capacity in transitions (Table 1: 25,600). That is ≈ 50 episodes only for ~500-step
+    episodes: at the ~100-step mean episode measured here it holds ~250 episodes."""
     depth_dtype: str = "uint8"
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""

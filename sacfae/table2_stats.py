@@ -17,8 +17,10 @@ draws
 and computes the statistic on the resampled matrix (a metric: mean over the drawn seeds of each
 seed's value over the drawn episodes; a difference: that of method A minus that of method B).
 The interval is the percentile interval of ``resamples`` replicates, seeded
-(``numpy.random.default_rng(seed)``), so a table is reproducible to the last digit (the point value is always inside its interval: for a
-sample maximum the percentile interval may end below it, and is widened to it). With one seed
+(``numpy.random.default_rng(seed)``), so a table is reproducible to the last digit. The point
+value is always inside its interval (for a sample maximum the percentile interval may end below
+it, and is widened to it). When every episode of both rows has the same outcome the interval
+collapses to a point: read such a row with its evaluation's Wilson interval. With one seed
 the seed draw is the identity and the interval is the paired episode bootstrap. With 3 seeds, the
 seed draw can only ever see those 3: read the interval as "given these trainings and these
 forests", not as the spread of all possible trainings.
