@@ -5,7 +5,8 @@ Names (``ENCODERS``): "fae" -> :class:`FocusEncoder` / :class:`FocusDecoder` (th
 :class:`CNNEncoder` (no decoder), "vit" -> :class:`ViTEncoder` (no decoder), "rae_deep" ->
 :class:`DeepRAEEncoder` / :class:`DeepRAEDecoder` (a variant of SAC_RAE that downsamples at every
 layer, ``sacfae.modules.rae``). Extra keyword arguments go to the class (e.g. ``stages=``,
-``variant=`` for "fae"; ``strides=`` for "rae"/"cnn"/"rae_deep"; ``patch_size=`` for "vit"); pass the decoder the same ones as its encoder so that the two mirror each other.
+``variant=`` for "fae"; ``strides=`` for "rae"/"cnn"/"rae_deep"; ``patch_size=`` for "vit");
+pass the decoder the same ones as its encoder so that the two mirror each other.
 
 The TensorDictModule wrappers accept any number of leading batch dims (e.g. (T, N, C, H, W) from
 a rollout): they are flattened into one for the conv net and restored on the output.
