@@ -9,6 +9,8 @@ is its command line.
     python recipes/reproduce_table2.py --dry-run                                   # print the plan
     python recipes/reproduce_table2.py --backend ray --device cuda --seeds 0,1,2    # the grid on Ray (all GPUs)
     python recipes/reproduce_table2.py --backend ray --address auto ...             # join a running cluster
+    python recipes/reproduce_table2.py ... --only reference --planner-latency 50    # reference rows beside a grid
+    python recipes/reproduce_table2.py ... --export results/table2                  # + the result files
 
 Stages, in order, for each encoder and training seed:
   1. train   ``sacfae-train --preset P --encoder E --density medium --seed S --output OUT/E_seedS``
@@ -69,7 +71,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="reproduce_table2.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="training preset (default: paper)")
-    p.add_argument("--encoders", default="fae,rae,cnn,vit", help=f"comma list of {', '.join(ENCODERS)}")
+    p.add_argument("--encoders", default="fae,rae,cnn,vit",
+                   help=f"comma list of {', '.join(ENCODERS)} (rae is Table 2's SAC_RAE; rae_deep a variant "
+                        "that downsamples at every layer, sacfae.modules.rae)")
     p.add_argument("--seeds", default="0", help="comma list of training seeds (each a separate run)")
     p.add_argument("--train-density", default="medium", help="forest the agents train in (paper: medium)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default: the preset's)")
@@ -282,6 +286,8 @@ def main(argv=None) -> Path:
         failed = []
     evals = [st.folder for st in full if st.kind != "train" and st.folder not in failed
              and (args.dry_run or (st.folder / "metrics.json").is_file())]
+    if not args.dry_run:  # rows other processes of the same grid evaluated (split --encoders, --only)
+        evals += [f for f in sorted(args.output.glob("eval_*")) if f not in evals and (f / "metrics.json").is_file()]
     compare = ["--compare", *map(str, evals), "--output", str(args.output)]
     print(f"sacfae-evaluate {shlex.join(compare)}")
     if not args.dry_run and evals:

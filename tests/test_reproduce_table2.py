@@ -27,7 +27,12 @@ def test_pipeline_then_continue(tmp_path, capsys):
     goal = json.loads((out / "eval_goal" / "metrics.json").read_text())["config"]["nav_config"]
     trained = json.loads((out / "cnn_seed0" / "config.json").read_text())["env"]
     assert goal["camera"] == trained["camera"] and goal["task"]["max_steps"] == trained["task"]["max_steps"]
-    assert "different episode sets" not in capsys.readouterr().err
+    err = capsys.readouterr().err
+    if "different episode sets" in err:  # only the planners' 160x120 camera differs, on purpose
+        import re
+
+        assert re.findall(r"(?:\(|; )([a-z_]+): ", err.split("different episode sets or settings", 1)[1]) == ["camera"]
+    assert (out / "eval_ego_160x120" / "metrics.json").is_file() and (out / "eval_fast_32x24" / "metrics.json").is_file()
 
     recipe().main(argv)  # same command: everything kept
     printed = capsys.readouterr().out
