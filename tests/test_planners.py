@@ -243,3 +243,14 @@ def test_planner_latency_measured_uses_each_calls_time(monkeypatch):
     _, policy = _actions("measured", steps=4)
     assert policy.latency == "measured" and policy.measured_ms[0] == pytest.approx(120.0)
     assert policy.countdown.max() <= 3
+
+
+def test_evaluate_planner_latency_flag_is_for_the_planners_only(tmp_path, capsys):
+    from sacfae.cli import evaluate_main
+
+    for argv in (["--policy", "goal", "--planner-latency", "50"], ["--policy", "ego", "--planner-latency", "soon"]):
+        with pytest.raises(SystemExit) as exc:
+            evaluate_main([*argv, "--episodes", "1", "--output", str(tmp_path / "x")])
+        assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "applies to --policy ego or fast only" in err and "planner latency must be" in err
