@@ -397,7 +397,7 @@ def plot_sr(rows: Sequence[Row], path: Path, resamples: int = 10_000) -> Path:
                       label=m.label + (f" ({len(m.rows)} seeds; dots: each seed)" if len(m.rows) > 1 else ""))
                for m in ms]
     handles.append(Line2D([], [], marker="D", mfc="none", mec="k", ls="", label="paper, Table 2"))
-    fig.legend(handles=handles, loc="outside right upper", fontsize=7, frameon=False)
+    fig.legend(handles=handles, loc="outside right center", fontsize=7, frameon=False)
     fig.suptitle("Success rate per method and scene: ours (95 % intervals) and the paper's", fontsize=9)
     fig.savefig(path, dpi=130)
     plt.close(fig)

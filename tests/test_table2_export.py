@@ -86,3 +86,45 @@ def test_every_camera_size_flies_the_same_starts_and_goals():
         env.reset()
         seen.append((env.goal.clone(), env.drone.pos.clone()))
     assert torch.equal(seen[0][0], seen[1][0]) and torch.equal(seen[0][1], seen[1][1])
+
+
+def _row(name, seed, successes, episodes=100):
+    """A hand-made evaluation row: episode i succeeds iff i < successes[scene] (rows paired)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from sacfae.metrics import compute_metrics
+    from sacfae.table2_export import Row, _reference_label
+
+    eps, metrics = {}, {}
+    idx = np.arange(episodes, dtype=float)
+    for scene, k in successes.items():
+        s = (idx < k).astype(float)
+        l, p = np.full(episodes, 20.0), np.full(episodes, 25.0)
+        t, top = p / 2.0, np.full(episodes, 3.0)
+        eps[scene] = {"episode": idx, "env_seed": idx // 10, "slot": idx % 10, "success": s, "crash": 1 - s,
+                      "timeout": 0 * s, "start_goal_distance": l, "path_length": p, "flight_time": t, "max_speed": top}
+        metrics[scene] = compute_metrics(s, 1 - s, 0 * s, l, p, t, top, seed=0)
+    family, label = (name.split("_")[1], name) if seed is not None else _reference_label(name)
+    return Row(Path(name), family, seed, label=label, metrics=metrics, episodes=eps,
+               config={"nav_config": {"camera": {"width": 32, "height": 24}}})
+
+
+def test_claims_and_figure_on_hand_made_rows(tmp_path):
+    from sacfae.table2_export import claims, comparison_markdown, plot_sr
+
+    three = {"simple": 85, "medium": 70, "complex": 30}
+    rows = [_row(f"eval_fae_seed{s}", s, three) for s in range(3)]
+    rows += [_row(f"eval_rae_seed{s}", s, {k: v - 25 for k, v in three.items()}) for s in range(3)]
+    rows += [_row("eval_ego_32x24", None, three)]  # exactly FAE's outcomes
+    by = {(c["other"], c["scene"]): c for c in claims(rows, resamples=2000)}
+    for scene in three:
+        assert by[("rae", scene)]["difference"] == pytest.approx(0.25)
+        assert by[("rae", scene)]["verdict"] == "reproduced"  # the paper has FAE above RAE everywhere
+        ego = by[("eval_ego_32x24", scene)]
+        assert ego["difference"] == 0 and ego["verdict"] == "not resolved at this scale"
+    text = comparison_markdown(rows, resamples=500)
+    assert "**SAC_FAE, 3 seeds (mean)** (ours) | 0.85 | 0.15 |" in text
+    assert "| **SAC_RAE, 3 seeds (mean)** (ours) | 3 x 100 | 0.60 [0.5" in text  # +-0.1: 100 episodes
+    assert plot_sr(rows, tmp_path / "sr.png", resamples=500).is_file() and (tmp_path / "sr.csv").is_file()
