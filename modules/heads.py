@@ -1,4 +1,4 @@
-"""Actor and critic of SAC_FAE (paper §3.3, Fig. 3, Table 1; SPEC §5) as TorchRL modules.
+"""Actor and critic of SAC_FAE (paper §3.3, Fig. 3, Table 1; docs/DESIGN.md §5) as TorchRL modules.
 
 Both heads own a :class:`MeasurementEncoder` (2-layer MLP, state -> 128 features) and read the
 image latent from a key, so the image encoder stays *outside* them: the critic's gradient reaches

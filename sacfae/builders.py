@@ -1,5 +1,5 @@
 """Build the pieces of a SAC_FAE run from a :class:`~sacfae.config.Config` and the env's specs
-(STYLE #2: specs are the only source of shapes). ``sacfae.train.main`` reads top to bottom:
+(docs/DESIGN.md §8.2: specs are the only source of shapes). ``sacfae.train.main`` reads top to bottom:
 
     env = build_env(cfg, device)
     agent = build_agent(cfg, env_specs(env, cfg.model.normalize_state), device)
@@ -85,7 +85,7 @@ def env_specs(env, normalize_state: bool = False) -> EnvSpecs:
 
 
 def build_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
-    """The paper's networks (SPEC §5) for ``cfg.model.encoder``, built from ``specs``."""
+    """The paper's networks (docs/DESIGN.md §5) for ``cfg.model.encoder``, built from ``specs``."""
     name, features = cfg.model.encoder, cfg.model.feature_dim
     encoder = module_factories.make_encoder_module(name, specs.depth_shape, features,
                                                    in_key="depth", out_key=LATENT)

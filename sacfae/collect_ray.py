@@ -30,7 +30,7 @@ import torch
 from torchrl.envs.utils import ExplorationType
 
 from .collect import STORED_KEYS, RoundStats
-from .compat import extend_ray_weight_sync_timeout
+from .modules.compat import extend_ray_weight_sync_timeout
 
 __all__ = ["WORKER_SEED_STRIDE", "EnvFactory", "RayBatchCollector"]
 
@@ -43,7 +43,7 @@ ENDLESS = 2 ** 62
 """``total_frames`` of the RayCollector: the trainer decides when collection ends (TorchRL 0.15's
 sync iterator stops at once on its documented ``-1``)."""
 WEIGHT_SYNC_RENDEZVOUS = 600
-"""Seconds the first weight sync may wait for the workers (``sacfae.compat.extend_ray_weight_sync_timeout``:
+"""Seconds the first weight sync may wait for the workers (``sacfae.modules.compat.extend_ray_weight_sync_timeout``:
 a fresh Ray worker on a small shared machine can take longer than TorchRL's 60 s to import torch)."""
 
 

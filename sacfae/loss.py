@@ -1,5 +1,5 @@
 """SAC_FAE's objective: TorchRL's ``SACLoss`` with ONE image encoder kept outside it (paper §3.3,
-SPEC §5-6, STYLE #5), SAC-AE's reconstruction loss, and two soft-update rates.
+docs/DESIGN.md §5-6, §8.5), SAC-AE's reconstruction loss, and two soft-update rates.
 
 Gradient routing, visible here and proved by ``tests/test_loss_routing.py``::
 
@@ -24,7 +24,7 @@ encoder is not inside the critic. γ goes through ``make_value_estimator`` (TD(0
 (``truncated``) bootstraps, a crash or success (``terminated``) does not.
 
 Target networks (:class:`TargetUpdater`): every ``interval`` (2) updates the Q heads move by
-τ_Q = 0.005 (TorchRL's ``SoftUpdate``) and the encoder by τ_enc = 0.025 (``torch._foreach_lerp_``
+τ_Q = 0.005 (TorchRL's ``SoftUpdate``) and the encoder by τ_enc = 0.025 (``Tensor.lerp_``
 over its parameters and floating buffers — BatchNorm running statistics are averaged too). The
 target encoder runs in the online encoder's train/eval mode, so BatchNorm normalises Q(s) and
 the target Q(s') the same way.
@@ -291,7 +291,7 @@ class TargetUpdater:
     """Soft target updates with two rates, every ``interval`` calls of :meth:`step`.
 
     Q heads: TorchRL ``SoftUpdate(tau=tau_qvalue)`` on ``SACLoss``'s target parameters.
-    Encoder: θ' ← θ' + τ_enc (θ − θ') with ``torch._foreach_lerp_`` over parameters and floating
+    Encoder: θ' ← θ' + τ_enc (θ − θ') with ``Tensor.lerp_`` over parameters and floating
     buffers (integer buffers such as BatchNorm's ``num_batches_tracked`` are copied).
     Create it before the first loss call (TorchRL's requirement for ``SoftUpdate``). The rates and
     interval of a run are ``LossConfig.tau_encoder`` / ``tau_qvalue`` / ``target_update_interval``.
@@ -323,7 +323,8 @@ class TargetUpdater:
         if self.calls % self.interval:
             return False
         self.qvalue.step()
-        torch._foreach_lerp_(self._dst, self._src, self.tau_encoder)
+        for d, s in zip(self._dst, self._src):
+            d.lerp_(s, self.tau_encoder)
         for s, d in self._copy:
             d.copy_(s)
         return True

@@ -1,7 +1,7 @@
 """Navigation metrics of paper §4.3 (Table 2) as pure functions, with 95% confidence intervals.
 
 Every function takes one value per episode (sequences, NumPy arrays or torch tensors) and
-returns an :class:`Estimate` (point value + interval). Definitions, SPEC §7:
+returns an :class:`Estimate` (point value + interval). Definitions, docs/DESIGN.md §7:
 
 - success rate SR, crash rate CR, timeout rate TR: fraction of episodes with that outcome;
   interval: Wilson score interval (well behaved at 0 and 1, unlike the normal approximation).

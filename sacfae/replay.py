@@ -4,7 +4,7 @@ A TorchRL ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` on the trainin
 transform that quantises the depth stacks on write and restores float32 on sample:
 
     ``uint8``   (default) depth ∈ [0, 1] stored as round(255·d): error ≤ 0.5/255 of the 15 m
-                range (≈ 3 cm, a tenth of the sensor noise std of 0.316 m, SPEC §2); 1 byte a
+                range (≈ 3 cm, a tenth of the sensor noise std of 0.316 m, docs/DESIGN.md §2); 1 byte a
                 pixel, the layout SAC-AE uses for pixels.
     ``float16`` error ≤ 2⁻¹² of full scale (≤ 3.7 mm of the 15 m range); 2 bytes a pixel.
     ``float32`` exact; 4 bytes a pixel.

@@ -8,9 +8,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = (ROOT / "docs" / "DESIGN.md").read_text()
 FOREIGN = re.compile(r"\bSPEC §|\bSTYLE #|\bSTYLE §|\bSPEC\.md\b|\bSTYLE\.md\b")
-# TODO remove when those branches land: files other developers own on their branches still cite
-# the old, external documents (their owners replace the citations there).
-NOT_YET = {"sacfae/loss.py", "modules/heads.py", "sacfae/builders.py", "sacfae/metrics.py", "sacfae/replay.py"}
 
 
 def _texts():
@@ -29,7 +26,7 @@ def _sections() -> set[str]:
 
 
 def test_no_citation_of_documents_the_repository_does_not_hold():
-    bad = [f"{rel}:{text[:m.start()].count(chr(10)) + 1}" for rel, text in _texts() if rel not in NOT_YET
+    bad = [f"{rel}:{text[:m.start()].count(chr(10)) + 1}" for rel, text in _texts()
            for m in FOREIGN.finditer(text) if rel != "tests/test_docs.py"]
     assert not bad, bad
 

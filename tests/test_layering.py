@@ -13,17 +13,11 @@ from __future__ import annotations
 import ast
 import pathlib
 
-import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = {"sacfae": ROOT / "sacfae", "sacfae.envs": ROOT / "envs", "sacfae.modules": ROOT / "modules"}
 LIBRARIES = ("sacfae.envs", "sacfae.modules")
 
-KNOWN_CYCLES = [
-    # TODO(Table 2 owner): table2 imports table2_ray for the Ray grid and table2_ray imports table2
-    # back for its stages; that branch is untangling it. Remove this entry when it lands.
-    frozenset({"sacfae.table2", "sacfae.table2_ray"}),
-]
 
 
 def _module_name(path: pathlib.Path) -> str:
@@ -125,13 +119,8 @@ def _cycles() -> list[frozenset[str]]:
 
 
 def test_no_import_cycle():
-    unexpected = [sorted(c) for c in _cycles() if c not in KNOWN_CYCLES]
+    unexpected = [sorted(c) for c in _cycles()]
     assert not unexpected, f"import cycles (lazy imports included): {unexpected}"
-
-
-@pytest.mark.xfail(reason="table2 <-> table2_ray belongs to the Table 2 branch (see KNOWN_CYCLES)", strict=True)
-def test_known_cycles_are_gone():
-    assert not [c for c in _cycles() if c in KNOWN_CYCLES]
 
 
 def test_the_checker_sees_lazy_and_relative_imports():

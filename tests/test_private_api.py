@@ -11,7 +11,7 @@ of the packages, recipes, benchmarks and tests:
   (``replay._storage``, ``loss._alpha``, ``obj.__dict__.pop(...)`` on another object's dict);
 * in the tests, the env's private state (``env._state``): tests use ``env.sim_state``.
 
-Where a library has no public way, the workaround lives in ``sacfae/compat.py`` (guarded, with its
+Where a library has no public way, the workaround lives in ``modules/compat.py`` (guarded, with its
 reason); that file is the only permanent entry of the allow-list.
 """
 
@@ -27,11 +27,7 @@ KNOWN_PRIVATE_ATTRIBUTES = {"_storage", "_alpha", "_cache", "_DIST_TIMEOUT", "_C
 TEST_ONLY_PRIVATE_ATTRIBUTES = {"_state"}
 
 ALLOWED = {
-    "sacfae/compat.py": "the one compatibility module: each entry guarded and explained",
-    # TODO remove when loss rewrite lands (SACFAELoss: sac._alpha, sac.__dict__ '_cache', torch._foreach_lerp_).
-    "sacfae/loss.py": "TODO remove when loss rewrite lands",
-    # TODO remove when loss rewrite lands (QNet: torch._C._functorch).
-    "modules/heads.py": "TODO remove when loss rewrite lands",
+    "modules/compat.py": "the one compatibility module: each entry guarded and explained",
 }
 
 
@@ -108,7 +104,7 @@ def test_no_private_attribute_of_torch_torchrl_tensordict_or_ray():
         if uses:
             offenders[rel] = uses
     assert not offenders, ("private library attributes (use a public API, or put a guarded workaround "
-                           f"in sacfae/compat.py and say why): {offenders}")
+                           f"in modules/compat.py and say why): {offenders}")
 
 
 def test_the_checker_catches_what_it_is_for(tmp_path):

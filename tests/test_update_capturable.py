@@ -14,7 +14,7 @@ from torchrl.modules import TanhNormal
 from sacfae.builders import (build_agent, build_env, build_loss, build_optimizer, build_replay,
                              build_target_updater, env_specs)
 from sacfae.collect import STORED_KEYS
-from sacfae.compat import TorchDispatchMode
+from sacfae.modules.compat import TorchDispatchMode
 from sacfae.config import make_config
 from sacfae.trainer import make_update_step
 from sacfae.modules.heads import DeviceTanhNormal
