@@ -27,14 +27,33 @@ from typing import Any, Sequence
 # the cores are free.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .config import PRESETS, ConfigError, apply_overrides, load_config, make_config  # noqa: E402
-from .modules.factories import ENCODERS  # noqa: E402
+# Only light imports here: ``--help`` and every flag mistake are answered before torch, Warp or
+# TorchRL load (seconds on a busy machine); the commands import them once the input is checked.
+from .envs.config_tree import ConfigError  # noqa: E402
+from .envs.forest_config import PAPER_DENSITIES  # noqa: E402
 
-__all__ = ["DEFAULT_PRESET", "train_main", "evaluate_main", "parse_train_args", "check_device", "quiet_libraries"]
+__all__ = ["DEFAULT_PRESET", "Parser", "train_main", "evaluate_main", "parse_train_args", "check_device", "quiet_libraries"]
 
 DEFAULT_PRESET = "laptop"
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT"}
+ENCODER_NAMES = tuple(METHOD_NAMES)
+"""``--encoder`` choices; equal to ``sacfae.modules.ENCODERS`` (a test checks it), named here so
+that ``--help`` needs no torch."""
+PRESET_NAMES = ("paper", "laptop", "quick", "smoke")
+"""``--preset`` choices; equal to ``sacfae.config.PRESETS`` (a test checks it), for the same reason."""
+SCENE_NAMES = tuple(PAPER_DENSITIES)
+EVAL_NUM_ENVS = 10
+"""``sacfae.evaluation.DEFAULT_NUM_ENVS`` (a test checks it), for ``--help``."""
+
+
+class Parser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose mistakes are one line, ``<prog>: error: <what>``, exit
+    status 2 (argparse's own usage block would bury the line that matters; ``--help`` shows it)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def quiet_libraries(verbose: bool = False) -> None:
@@ -81,11 +100,11 @@ def _parse_pairs(items: Sequence[str], flag: str) -> dict[str, Any]:
 # ---------------------------------------------------------------------------- training
 
 def build_train_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sacfae-train",
+    p = Parser(prog="sacfae-train",
                                 description="Train SAC_FAE (paper Algorithm 1) in the forest env.")
-    p.add_argument("--preset", choices=tuple(PRESETS), default=None,
+    p.add_argument("--preset", choices=PRESET_NAMES, default=None,
                    help=f"config preset (default: {DEFAULT_PRESET}: learns to fly through the medium forest on a CPU)")
-    p.add_argument("--encoder", choices=ENCODERS, default=None, help="image encoder")
+    p.add_argument("--encoder", choices=ENCODER_NAMES, default=None, help="image encoder")
     p.add_argument("--density", default=None, help="forest density: empty, simple, medium, complex or obstacles per m²")
     p.add_argument("--device", default=None, help="auto, cpu, cuda or cuda:<index>")
     p.add_argument("--seed", type=int, default=None)
@@ -116,9 +135,15 @@ def _flag_overrides(args) -> dict:
 
 def parse_train_args(argv: Sequence[str] | None = None):
     """Flags -> ``(config, folder, resume, restart, verbose)``; bad input exits with status 2."""
+    return _parse_train_args(argv)[1:]
+
+
+def _parse_train_args(argv):
     parser = build_train_parser()
     args = parser.parse_args(argv)
     quiet_libraries(args.verbose)
+    from .config import apply_overrides, make_config
+
     try:
         if args.resume is not None:
             if args.resume is not True and args.output and Path(args.output) != Path(args.resume):
@@ -135,24 +160,54 @@ def parse_train_args(argv: Sequence[str] | None = None):
             if changed:
                 parser.error(f"--resume keeps the run's config; only --episodes, --device, --tensorboard, "
                              f"--no-progress may change (got {', '.join('--' + c.replace('_', '-') for c in changed)})")
-            cfg = apply_overrides(load_config(folder / "config.json"), _flag_overrides(args))
+            cfg = apply_overrides(read_run_config(folder), _flag_overrides(args))
         else:
-            preset = args.preset
-            if preset is None:
-                preset = DEFAULT_PRESET
-                print(f"sacfae-train: no --preset given, using {preset!r} (the paper's algorithm at CPU scale in the "
-                      f"medium forest; see BENCHMARKS.md for its time and results); --preset paper is Table 1 "
-                      f"({make_config('paper').train.episodes} episodes, a GPU job)")
+            preset = DEFAULT_PRESET if args.preset is None else args.preset
             cfg = make_config(preset, {**_parse_pairs(args.set, "--set"), **_flag_overrides(args)})
             folder = Path(args.output) if args.output else (
                 Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.forest.density}-s{cfg.seed}-"
                                f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
+        check_output_path(folder, "--resume" if args.resume is not None else "--output")
         check_device(cfg.device)
         if cfg.collect.backend == "ray":
             check_ray_installed("collect.backend='ray'")
     except (ConfigError, ValueError, OSError) as err:
         parser.error(str(err))
-    return cfg, folder, args.resume is not None, args.restart, args.verbose
+    return args, cfg, folder, args.resume is not None, args.restart, args.verbose
+
+
+def default_preset_banner() -> str:
+    """What ``sacfae-train`` says when it runs without ``--preset`` (once the input is accepted)."""
+    from .config import make_config
+
+    return (f"sacfae-train: no --preset given, using {DEFAULT_PRESET!r} (the paper's algorithm at CPU scale in the "
+            f"medium forest; see BENCHMARKS.md for its time and results); --preset paper is Table 1 "
+            f"({make_config('paper').train.episodes} episodes, a GPU job)")
+
+
+def read_run_config(folder: Path):
+    """The config of the run in ``folder`` (its ``config.json``); ``ConfigError`` naming the file
+    when it is not valid JSON or not a config (a hand edit, a cut write)."""
+    from .config import load_config
+
+    path = Path(folder) / "config.json"
+    try:
+        return load_config(path)
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path} is not valid JSON ({err}); restore it or start over with --restart") from None
+    except ConfigError as err:
+        raise ConfigError(f"{path}: {err}") from None
+
+
+def check_output_path(path: Path, flag: str = "--output") -> None:
+    """``ValueError`` if ``path`` can never be a folder: it, or a folder above it, is a file."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                where = "is a file" if p == path else f"lies under {p}, which is a file"
+                raise ValueError(f"{flag} {path} {where}; give a folder")
+            return
 
 
 def check_ray_installed(option: str) -> None:
@@ -164,34 +219,75 @@ def check_ray_installed(option: str) -> None:
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:
-    """``sacfae-train``: parse, lock the run folder, train, print the summary; returns the exit code."""
-    cfg, folder, resume, restart, _ = parse_train_args(argv)
+    """``sacfae-train``: parse, lock the run folder, train, print the summary; returns the exit code
+    (0; 130 / 143 after a SIGINT / SIGTERM, with a checkpoint; 2 on bad input)."""
+    args, cfg, folder, resume, restart, _ = _parse_train_args(argv)
     from .checkpoint import CheckpointError
     from .run_folder import RunFolderError, open_run_folder
-    from .train import print_summary, train
 
+    parser = build_train_parser()
     try:
         run = open_run_folder(folder, resume=resume, restart=restart)
     except RunFolderError as err:
-        build_train_parser().error(str(err))
-    print(f"training preset={cfg.preset} encoder={cfg.model.encoder} density={cfg.env.forest.density} "
-          f"envs={cfg.collect.num_envs} episodes={cfg.train.episodes} -> {folder}")
+        parser.error(str(err))
     with run:
+        try:
+            if resume:
+                _check_config_matches_checkpoint(folder)
+        except (CheckpointError, ConfigError) as err:
+            parser.error(f"--resume: {err}")
+        if not resume and args.preset is None:
+            print(default_preset_banner())
+        print(f"training preset={cfg.preset} encoder={cfg.model.encoder} density={cfg.env.forest.density} "
+              f"envs={cfg.collect.num_envs} episodes={cfg.train.episodes} -> {folder}")
+        from .train import print_summary, train
+
         try:
             summary = train(cfg, run)
         except CheckpointError as err:
-            build_train_parser().error(f"--resume: {err}")
+            parser.error(f"--resume: {err}")
+        except KeyboardInterrupt:  # outside the training loop (building, the closing comparison)
+            print(f"interrupted; --resume {folder} continues from the last checkpoint", file=sys.stderr)
+            return EXIT_INTERRUPTED
     print_summary(summary)
-    return EXIT_INTERRUPTED if summary["interrupted"] else 0
+    if summary.get("stopped_by") == "SIGTERM":
+        return EXIT_TERMINATED
+    return EXIT_INTERRUPTED if summary["interrupted"] or summary.get("stopped_by") else 0
+
+
+RESUMABLE_KEYS = ("train.episodes", "device", "train.tensorboard", "train.progress")
+"""What ``--resume`` may change; every other key of ``config.json`` must equal its checkpoint's."""
+
+
+def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(tree, dict):
+        out = {}
+        for k, v in tree.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: tree}
+
+
+def _check_config_matches_checkpoint(folder: Path) -> None:
+    """A hand-edited ``config.json`` (``model.hidden=128``) cannot continue the checkpoint's
+    networks: ``ConfigError`` naming the keys that differ."""
+    from .checkpoint import load_checkpoint
+    from .config import config_to_dict
+
+    saved = _flat(load_checkpoint(folder)["config"])
+    now = _flat(config_to_dict(read_run_config(folder)))
+    differ = [k for k in sorted(set(saved) | set(now))
+              if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k)]
+    if differ:
+        shown = ", ".join(f"{k}={now.get(k)!r} (checkpoint: {saved.get(k)!r})" for k in differ[:3])
+        raise ConfigError(f"{folder / 'config.json'} differs from its checkpoint: {shown}"
+                          f"{', ...' if len(differ) > 3 else ''}; undo the edit, or --restart to train anew")
 
 
 # ---------------------------------------------------------------------------- evaluation
 
 def build_evaluate_parser() -> argparse.ArgumentParser:
-    from .evaluation import DEFAULT_NUM_ENVS
-    from .tables import SCENES
-
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="sacfae-evaluate",
         description="Fly seeded episodes per scene with a checkpoint or a non-learned controller and write the "
                     "paper's Table 2 metrics, a per-episode CSV, plots and GIFs.")
@@ -201,15 +297,17 @@ def build_evaluate_parser() -> argparse.ArgumentParser:
     source.add_argument("--compare", type=Path, nargs="+", metavar="DIR",
                         help="fly nothing: print the paper's Table 2 with the rows of these earlier evaluation "
                              "folders (and write comparison.md under --output if given)")
-    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated: simple,medium,complex")
+    parser.add_argument("--scenes", default=",".join(SCENE_NAMES), help="comma-separated: simple,medium,complex")
     parser.add_argument("--episodes", type=int, default=50, help="episodes per scene (paper: 50)")
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (same seed, same forests)")
     parser.add_argument("--output", type=Path, default=None,
                         help="output folder (default: <checkpoint>_eval_seed<S> beside it, or runs/eval_<policy>_seed<S>)")
     parser.add_argument("--overwrite", action="store_true", help="replace the evaluation files already in --output")
+    parser.add_argument("--allow-mismatch", action="store_true",
+                        help="--compare rows flown with unlike seeds, episode counts or envs (refused otherwise)")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:<index>")
     parser.add_argument("--num-envs", type=int, default=None,
-                        help=f"parallel envs per wave (default min({DEFAULT_NUM_ENVS}, episodes)); keep it equal "
+                        help=f"parallel envs per wave (default min({EVAL_NUM_ENVS}, episodes)); keep it equal "
                              "across methods")
     parser.add_argument("--videos", type=int, default=2, help="depth GIFs per scene")
     parser.add_argument("--plots", type=int, default=6, help="episodes per scene in the trajectory plot")
@@ -239,11 +337,6 @@ CONTROLLERS = ("goal", "random", "ego", "fast")
 """``--policy`` choices: blind goal seeking, random actions, and the map planners (``sacfae.planners``)."""
 
 
-def _inside(path: Path, folder: Path) -> bool:
-    path, folder = path.resolve(), folder.resolve()
-    return path == folder or folder in path.parents
-
-
 def _load_checkpoint(path: Path, device):
     """The acting policy, its table name and the env config it was trained with."""
     from .checkpoint import CheckpointError, load_policy
@@ -265,13 +358,14 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     quiet_libraries(args.verbose)
     if args.compare:
-        return _compare(parser, args.compare, args.output)
+        return _compare(parser, args.compare, args.output, args.allow_mismatch)
     import torch
 
     from .envs.config_tree import override
     from .envs.nav_config import NavConfig
     from .evaluation import EvaluationError, check_count, check_scenes, evaluate
-    from .report import existing_outputs, write_outputs
+    from .report import OUTPUT_FILES, existing_outputs, write_outputs
+    from .run_folder import check_output_folder
 
     try:
         scenes = check_scenes(args.scenes)
@@ -293,15 +387,18 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
             if not ckpt.exists():
                 raise EvaluationError(f"checkpoint {str(ckpt)!r} does not exist; pass a run folder or a .pt file "
                                       "written by sacfae-train")
+            if ckpt.is_file() and ckpt.suffix != ".pt":
+                raise EvaluationError(f"--checkpoint {ckpt} is neither a run folder nor a .pt checkpoint; pass "
+                                      "what sacfae-train wrote (runs/<run> or runs/<run>/best_policy.pt)")
             folder = ckpt if ckpt.is_dir() else ckpt.parent
             output = args.output or folder.resolve().parent / f"{folder.resolve().name}_eval_seed{args.seed}"
-            if _inside(output, folder):
+            resolved, run = output.resolve(), folder.resolve()
+            if resolved == run or run in resolved.parents:
                 raise EvaluationError(f"--output {str(output)!r} is inside the run folder {str(folder)!r}; "
                                       "evaluation never writes there, choose another folder")
         else:
             output = args.output or Path("runs") / f"eval_{args.policy}_seed{args.seed}"
-        if output.exists() and not output.is_dir():
-            raise EvaluationError(f"--output {output} is a file; give a folder")
+        check_output_folder(output, OUTPUT_FILES)
         old = existing_outputs(output)
         if old and not args.overwrite:
             raise EvaluationError(f"--output {output} already holds an evaluation ({old[0].name}, ...); choose "
@@ -317,7 +414,7 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
             if args.env_from is not None:
                 if not (args.env_from / "config.json").is_file():
                     raise EvaluationError(f"--env-from {args.env_from}: no config.json there (not a run folder)")
-                env_config = load_config(args.env_from / "config.json").env
+                env_config = read_run_config(args.env_from).env
         result = evaluate(policy, scenes=scenes, episodes=args.episodes, seed=args.seed, device=args.device,
                           num_envs=args.num_envs, env_config=env_config, env_overrides=env_overrides,
                           record_forests=args.plots, record_videos=args.videos, name=name,
@@ -333,8 +430,13 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _compare(parser, folders: Sequence[Path], output: Path | None) -> int:
-    """Table 2 with the rows of earlier evaluations (same seed and settings make them comparable)."""
+COMPARED_SETTINGS = ("seed", "episodes", "num_envs", "device")
+"""What fixes the episode set besides the env config (module docstring of ``sacfae.evaluation``)."""
+
+
+def _compare(parser, folders: Sequence[Path], output: Path | None, allow_mismatch: bool = False) -> int:
+    """Table 2 with the rows of earlier evaluations; refused when they flew unlike episode sets or
+    envs (image size, goal, dynamics, ...) unless ``allow_mismatch`` (then a one-line warning)."""
     from .report import read_metrics
     from .tables import format_table2
 
@@ -346,19 +448,27 @@ def _compare(parser, folders: Sequence[Path], output: Path | None) -> int:
             parser.error(str(exc))
         name = name if name not in rows else f"{name} [{folder.name}]"
         rows[name] = metrics
-        # What fixes the episode set (module docstring of sacfae.evaluation).
-        settings[name] = {**{k: config.get(k) for k in ("seed", "episodes", "num_envs", "device")},
-                          **(config.get("nav_config") or {})}
-    if output is not None and output.exists() and not output.is_dir():
-        parser.error(f"--output {output} is a file; give a folder")
-    text = format_table2(rows)
-    print(text)
+        flat = {k: config.get(k) for k in COMPARED_SETTINGS}
+        flat.update(_flat(config.get("nav_config") or {}, "env."))
+        flat.pop("env.forest.density", None)  # the scene of the row sets it
+        settings[name] = flat
+    if output is not None:
+        try:
+            check_output_path(output)
+        except ValueError as exc:
+            parser.error(str(exc))
     keys = sorted({k for v in settings.values() for k in v})
     differ = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True) for v in settings.values()}) > 1]
     if differ:
-        detail = "; ".join(f"{k}: " + ", ".join(f"{n}={json.dumps(v.get(k))}" for n, v in settings.items())
-                           for k in differ)
-        print(f"warning: these evaluations flew different episode sets or settings ({detail})", file=sys.stderr)
+        shown = ", ".join(differ[:6]) + (f", ... ({len(differ)} in all)" if len(differ) > 6 else "")
+        if not allow_mismatch:
+            parser.error(f"--compare: these evaluations flew unlike episode sets or envs ({shown}); evaluate "
+                         "alike (a controller with --env-from RUN) or pass --allow-mismatch")
+    text = format_table2(rows)
+    print(text)
+    if differ:
+        print(f"warning: rows flown in unlike settings ({shown}), compared as asked (--allow-mismatch)",
+              file=sys.stderr)
     if output is not None:
         output.mkdir(parents=True, exist_ok=True)
         (output / "comparison.md").write_text(text)

@@ -12,16 +12,21 @@ lifetime, so no run is ever overwritten or mixed with another:
 - a second process on a locked folder is refused at once, naming the holder's pid;
 - temporary files left by a process killed mid-write (``.checkpoint.pt.tmp-<pid>``, ...) are
   removed once the lock is held.
+
+The other commands' outputs (evaluations, ``recipes/fly.py``) go through
+:func:`check_output_folder`: never into a run folder or below one (it would stop being resumable,
+as a folder with other files is refused), never into a folder holding files of another kind.
 """
 
 from __future__ import annotations
 
 import fcntl
+import fnmatch
 import os
 import shutil
 from pathlib import Path
 
-__all__ = ["RUN_FILES", "RunFolderError", "RunFolder", "open_run_folder"]
+__all__ = ["RUN_FILES", "RunFolderError", "RunFolder", "open_run_folder", "is_run_folder", "check_output_folder"]
 
 RUN_FILES = ("config.json", "progress.csv", "checkpoint.pt", "best_policy.pt", "learning_curve.png",
              "summary.json", "tensorboard", "final_evaluation", ".lock")
@@ -31,6 +36,54 @@ _TEMP_PREFIXES = (".checkpoint.pt.tmp-", ".best_policy.pt.tmp-", "config.json.tm
 
 class RunFolderError(ValueError):
     """A run folder that this run may not write into; the message says what to do instead."""
+
+
+def is_run_folder(path: Path) -> bool:
+    """A training run's folder: its config beside its log, checkpoint or lock file, or a lock held
+    now (a run that is starting has not written its config yet)."""
+    if (path / "config.json").is_file() and any((path / n).exists() for n in (".lock", "progress.csv",
+                                                                            "checkpoint.pt")):
+        return True
+    return _lock_holder(path) is not None
+
+
+def _lock_holder(path: Path) -> str | None:
+    """The pid a live run wrote into ``path/.lock`` while it holds the lock, else ``None``
+    (nothing is created or changed)."""
+    try:
+        fd = os.open(path / ".lock", os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return os.read(fd, 32).decode(errors="replace").strip() or "?"
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def check_output_folder(path: str | os.PathLike, own: tuple[str, ...], flag: str = "--output") -> None:
+    """``RunFolderError`` (nothing written) unless ``path`` may take a command's files, whose
+    names match the glob patterns ``own``: a new or empty folder, or one holding only such files;
+    never a training run's folder or a folder inside one, never one under a file."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            where = "is a file" if p == path else f"lies under {p}, which is a file"
+            raise RunFolderError(f"{flag} {path} {where}; give a folder")
+        if p.is_dir() and is_run_folder(p):
+            where = "is" if p == path else f"lies inside {p}, which is"
+            raise RunFolderError(f"{flag} {path} {where} a training run's folder; only the run writes there (so "
+                                 "it stays resumable): choose another folder")
+    if path.is_dir():
+        foreign = sorted(e.name for e in path.iterdir()
+                         if not any(fnmatch.fnmatch(e.name, pattern) for pattern in own))
+        if foreign:
+            raise RunFolderError(f"{flag} {path} holds other files ({', '.join(foreign[:3])}"
+                                 f"{', ...' if len(foreign) > 3 else ''}); choose a new or empty folder")
 
 
 class RunFolder:
@@ -90,6 +143,10 @@ def open_run_folder(path: str | os.PathLike, *, resume: bool = False, restart: b
     if resume:
         if not is_run:
             raise RunFolderError(f"--resume: {path} holds no run (no config.json)")
+        holder = _lock_holder(path)
+        if holder is not None:
+            raise RunFolderError(f"{path} is in use by another run (pid {holder}); wait for it or choose another "
+                                 "--output")
         if "checkpoint.pt" not in entries:
             raise RunFolderError(f"--resume: {path} has no checkpoint yet (the run stopped before its first); "
                                  "start it over with --restart")

@@ -11,6 +11,7 @@ rebuilds the kept policy.
 from __future__ import annotations
 
 import json
+import math
 import os
 
 from .builders import (build_agent, build_env, build_loss, build_optimizer, build_policy, build_replay,
@@ -51,15 +52,42 @@ def train(cfg: Config, run: RunFolder) -> dict:
     # loop: collect -> updates per finished episode -> log / evaluate / checkpoint
     trainer = Trainer(cfg, run, env=env, eval_env=eval_env, agent=agent, loss=loss, optimizer=optimizer,
                       updater=updater, replay=replay, policy=policy)
+    finished_before = run.resumed and trainer.counters["episodes"] >= cfg.train.episodes
     summary = trainer.run()
+    summary["episodes_asked"] = cfg.train.episodes
+    summary["episodes_per_round"] = cfg.collect.episodes_per_round
 
-    # the kept policy beside the blind controller on fresh seeded episodes
-    if cfg.train.final_episodes and not summary["interrupted"]:
-        summary["final"] = final_comparison(cfg, run.path, device)
+    # the kept policy beside the blind controller on fresh seeded episodes (not after a stop
+    # signal: a scheduler's grace period is short; a resume runs it)
+    earlier = _read_summary(run.path) if finished_before else {}
+    if cfg.train.final_episodes and not summary["interrupted"] and not summary["stopped_by"]:
+        if "final" in earlier:  # a resumed run that had finished: its comparison stands
+            summary["final"], summary["final_reused"] = earlier["final"], True
+        else:
+            summary["final"] = final_comparison(cfg, run.path, device)
     with open(run.path / "summary.json.tmp", "w") as f:
-        json.dump(summary, f, indent=2, default=str)
+        json.dump(_finite(summary), f, indent=2, default=str, allow_nan=False)
     os.replace(run.path / "summary.json.tmp", run.path / "summary.json")
     return summary
+
+
+def _finite(value):
+    """``value`` with every NaN or infinity as ``None``: ``summary.json`` is strict JSON (the best
+    return of a run without evaluation is -inf in memory)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _read_summary(folder) -> dict:
+    try:
+        return json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def final_comparison(cfg: Config, folder, device) -> dict:
@@ -94,6 +122,10 @@ def print_summary(summary: dict) -> None:
     c = summary["counters"]
     print(f"finished {c['episodes']} episodes, {c['env_steps']} env steps, {c['updates']} updates in "
           f"{c['elapsed_s']:.0f} s -> {summary['folder']}")
+    asked, per_round = summary.get("episodes_asked"), summary.get("episodes_per_round")
+    if asked is not None and c["episodes"] > asked:
+        print(f"  ({asked} asked: a round collects at least {per_round} episodes and finishes every episode "
+              f"in flight, so the last round ended at {c['episodes']})")
     best = summary.get("best_eval")
     if best and best["success_rate"] >= 0:
         print(f"best periodic greedy evaluation: success {best['success_rate']:.2f}, return {best['return']:.1f} "
@@ -107,6 +139,10 @@ def print_summary(summary: dict) -> None:
                   f"SPL {spl['value']:.2f}")
     elif final:
         print(f"closing comparison skipped: {final['skipped']}")
+    if summary.get("final_reused"):
+        print("(the run had finished before this resume: its closing comparison was kept, not flown again; "
+              "raise --episodes to train on)")
     print(f"learning curve: {summary['learning_curve']}")
-    if summary.get("interrupted"):
-        print(f"interrupted: checkpoint written at round {c['rounds']}; continue with --resume {summary['folder']}")
+    if summary.get("interrupted") or summary.get("stopped_by"):
+        why = summary.get("stopped_by") or "interrupted"
+        print(f"{why}: checkpoint written at round {c['rounds']}; continue with --resume {summary['folder']}")

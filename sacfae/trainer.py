@@ -19,9 +19,10 @@ paper's 25,600 transitions are ~3.9 GB; a resumed run refills it before updating
 env's episode stream (the env is re-seeded with ``seed + RESUME_SEED_STRIDE × rounds``, so new
 episodes follow, not the ones the killed run would have flown). A resumed run is therefore a valid
 continuation, not a bit-identical replay of an uninterrupted one. The CSV is cut back to the
-checkpoint's round, so no row is lost or duplicated. A first Ctrl-C (SIGINT) lets the current
-round finish, then logs a row, writes a checkpoint and returns (``interrupted`` in the summary);
-a second one stops at once.
+checkpoint's round, so no row is lost or duplicated. A first Ctrl-C (SIGINT) or SIGTERM (what a
+cluster scheduler or ``docker stop`` sends) lets the current round finish, then logs a row, writes
+a checkpoint and returns (``interrupted`` and ``stopped_by`` in the summary); a second one stops at
+once with ``SystemExit(128 + signal)`` (130 / 143), no traceback, the last checkpoint kept.
 """
 
 from __future__ import annotations
@@ -278,28 +279,32 @@ class Trainer:
     # ------------------------------------------------------------------ the loop
     @contextlib.contextmanager
     def _graceful_interrupt(self):
-        """While running: the first SIGINT asks the loop to stop after this round (with a
-        checkpoint); a second one raises KeyboardInterrupt as usual. Main thread only."""
+        """While running: the first SIGINT or SIGTERM asks the loop to stop after this round
+        (with a checkpoint); a second one exits at once with ``128 + signal``. Main thread only."""
         if threading.current_thread() is not threading.main_thread():
             yield
             return
 
         def handler(signum, frame):
+            name = signal.Signals(signum).name
             if self._stop_requested:
-                raise KeyboardInterrupt
-            self._stop_requested = True
-            tqdm.write("interrupt: finishing this round, then a checkpoint (Ctrl-C again to stop now)")
+                tqdm.write(f"{name} again: stopping now; --resume continues from the last checkpoint")
+                raise SystemExit(128 + signum)
+            self._stop_requested, self.stopped_by = True, name
+            again = "Ctrl-C" if signum == signal.SIGINT else name
+            tqdm.write(f"{name}: finishing this round, then a checkpoint ({again} again to stop now)")
 
-        previous = signal.signal(signal.SIGINT, handler)
+        previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
             yield
         finally:
-            signal.signal(signal.SIGINT, previous)
+            for sig, old in previous.items():
+                signal.signal(sig, old)
 
     def run(self) -> dict:
         """Train until ``train.episodes`` episodes have finished (or Ctrl-C); returns the summary."""
         cfg, c, tc = self.cfg, self.counters, self.cfg.train
-        self._stop_requested = False
+        self._stop_requested, self.stopped_by = False, None
         bar = tqdm(total=tc.episodes, initial=min(c["episodes"], tc.episodes), unit="ep",
                    disable=not tc.progress, dynamic_ncols=True)
         start = time.perf_counter() - c["elapsed_s"]
@@ -344,6 +349,6 @@ class Trainer:
         self.logger.close()
         png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
         return {"folder": str(self.folder), "counters": dict(c), "eval": last_eval,
-                "interrupted": c["episodes"] < tc.episodes,
+                "interrupted": c["episodes"] < tc.episodes, "stopped_by": self.stopped_by,
                 "best_eval": {"success_rate": self.best_eval[0], "return": self.best_eval[1]},
                 "learning_curve": str(png)}

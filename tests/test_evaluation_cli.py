@@ -54,17 +54,20 @@ def test_goal_policy_end_to_end(tmp_path, capsys):
     assert [line.split("|")[1].strip() for line in ours] == ["GoalSeeking (ours)", "GoalSeeking [eval] (ours)"]
     sr = metrics["scenes"]["simple"]["SR"]["value"]
     assert ours[0].split("|")[2].strip() == f"{sr:.2f}"
-    assert "different episode sets" not in captured.err
+    assert captured.err == ""
     other = tmp_path / "other"
     other.mkdir()
     changed = {**metrics, "config": {**metrics["config"], "seed": 1,
                                      "nav_config": {**nav, "camera": {**nav["camera"], "width": 64}}}}
     (other / "metrics.json").write_text(json.dumps(changed))
-    assert main(["--compare", str(out), str(other)]) == 0
+    # Rows of unlike episode sets or envs: refused in one line naming the settings, unless asked.
+    err = _error(capsys, ["--compare", str(out), str(other), "--output", str(tmp_path / "cmp2")])
+    assert len(err.strip().splitlines()) == 1 and len(err) < 300
+    assert "unlike episode sets or envs (env.camera.width, seed)" in err and "--env-from" in err
+    assert not (tmp_path / "cmp2").exists()
+    assert main(["--compare", str(out), str(other), "--allow-mismatch"]) == 0
     err = capsys.readouterr().err
-    assert "different episode sets or settings" in err
-    assert "seed: GoalSeeking=0, GoalSeeking [other]=1" in err and '"width": 32' in err
-    assert "task:" not in err
+    assert err.count("\n") == 1 and "(env.camera.width, seed)" in err
     err = _error(capsys, ["--compare", str(tmp_path / "nowhere")])
     assert "no evaluation metrics at" in err
 
@@ -163,3 +166,47 @@ def test_checkpoint_in_an_incompatible_env(checkpoint, capsys, tmp_path):
                           "--env", "camera.width=64", "--output", str(tmp_path / "out"), "--no-progress"])
     assert "cannot act on this env's observations (depth (1, 4, 24, 64)" in err
     assert not (tmp_path / "out").exists()
+
+
+def _a_run_folder(tmp_path, locked=False):
+    """A training run's folder as sacfae-train leaves it (config, log, checkpoint, lock file)."""
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("config.json", "progress.csv", "checkpoint.pt"):
+        (run / name).write_text("{}")
+    (run / ".lock").write_text("123")
+    return run
+
+
+@pytest.mark.parametrize("inside", ["", "eval"])
+def test_evaluation_never_writes_into_or_below_a_training_run(capsys, tmp_path, inside):
+    run = _a_run_folder(tmp_path)
+    before = _snapshot(run)
+    err = _error(capsys, ["--policy", "goal", "--episodes", "2", "--output", str(run / inside), *TINY_ARGS])
+    assert len(err.strip().splitlines()) == 1 and "a training run's folder" in err and "resumable" in err
+    assert _snapshot(run) == before
+
+
+def test_evaluation_refuses_a_folder_of_other_files_and_paths_under_a_file(capsys, tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    err = _error(capsys, ["--policy", "goal", "--output", str(tmp_path), *TINY_ARGS])
+    assert "holds other files (notes.txt)" in err
+    err = _error(capsys, ["--policy", "goal", "--output", str(tmp_path / "notes.txt" / "sub"), *TINY_ARGS])
+    assert "lies under" in err and "which is a file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_a_checkpoint_that_is_neither_folder_nor_pt_is_named_as_such(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile.txt").write_text("mine")
+    err = _error(capsys, ["--checkpoint", "afile.txt", "--output", "runs/x"])
+    assert "afile.txt is neither a run folder nor a .pt checkpoint" in err and "inside" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile.txt"]
+
+
+def test_env_from_a_broken_config_names_the_file(capsys, tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{ not json")
+    err = _error(capsys, ["--policy", "goal", "--env-from", str(run), "--output", str(tmp_path / "out")])
+    assert f"{run / 'config.json'} is not valid JSON" in err

@@ -93,3 +93,13 @@ def test_partial_temp_file_of_a_dead_writer_is_removed_on_resume(tmp_path):
     (run / f".checkpoint.pt.tmp-{os.getpid() + 1}").write_bytes(b"x")
     assert train_main(["--resume", str(run), "--episodes", "6", "--no-progress"]) == 0
     assert not any(p.name.startswith(".checkpoint.pt.tmp-") for p in run.iterdir())
+
+
+def test_resume_of_a_folder_another_run_holds_names_the_holder(tmp_path):
+    run = tmp_path / "run"
+    with open_run_folder(run):  # a run that has not reached its first checkpoint yet
+        (run / "config.json").write_text("{}")
+        with pytest.raises(RunFolderError, match=f"in use by another run \\(pid {os.getpid()}\\)"):
+            open_run_folder(run, resume=True)
+    with pytest.raises(RunFolderError, match="no checkpoint yet"):
+        open_run_folder(run, resume=True)

@@ -179,3 +179,109 @@ def test_the_closing_comparison_is_written_and_redone_after_a_resume(tmp_path):
     assert (out / "final_evaluation" / "blind" / "metrics.json").exists()
     assert train_main(["--resume", str(out), "--episodes", "6", "--no-progress"]) == 0
     assert json.loads((out / "summary.json").read_text())["counters"]["episodes"] >= 6
+
+
+def _one_error_line(capsys, argv) -> str:
+    """``train_main(argv)`` must exit 2 with one or two lines on stderr, nothing on stdout."""
+    with pytest.raises(SystemExit) as info:
+        train_main(argv)
+    assert info.value.code == 2
+    out, err = capsys.readouterr()
+    assert out == "" and 1 <= len(err.strip().splitlines()) <= 2 and "Traceback" not in err, (out, err)
+    return err
+
+
+def test_output_under_a_file_is_one_line_and_no_banner(tmp_path, capsys):
+    (tmp_path / "afile.txt").write_text("mine")
+    err = _one_error_line(capsys, ["--output", str(tmp_path / "afile.txt" / "sub")])  # no --preset: no banner
+    assert "afile.txt, which is a file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile.txt"]
+
+
+def test_a_hand_edited_or_broken_config_json_is_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    cfg = json.loads((out / "config.json").read_text())
+    cfg["model"]["hidden"] = 128
+    (out / "config.json").write_text(json.dumps(cfg))
+    err = _one_error_line(capsys, ["--resume", str(out), "--episodes", "8"])
+    assert "differs from its checkpoint: model.hidden=128" in err and "config.json" in err
+    (out / "config.json").write_text('{"seed": 0,')
+    err = _one_error_line(capsys, ["--resume", str(out)])
+    assert f"{out / 'config.json'} is not valid JSON" in err
+
+
+def test_sigterm_checkpoints_exits_143_and_a_second_signal_stops_at_once(tmp_path, monkeypatch, capsys):
+    """SIGTERM (a scheduler, docker stop) is one Ctrl-C: the round ends, a checkpoint, exit 143;
+    a second signal exits at once (130 for Ctrl-C) without a traceback; --resume continues."""
+    import os
+    import signal
+
+    from sacfae.cli import EXIT_TERMINATED
+    from sacfae.collect import BatchCollector
+
+    original = BatchCollector.collect
+    calls = []
+
+    def collect_then(signals):
+        def collect(self, *args, **kwargs):
+            calls.append(1)
+            out = original(self, *args, **kwargs)
+            if len(calls) == 2:
+                for sig in signals:
+                    os.kill(os.getpid(), sig)
+            return out
+        return collect
+
+    monkeypatch.setattr(BatchCollector, "collect", collect_then([signal.SIGTERM]))
+    out = tmp_path / "run"
+    argv = ["--preset", "smoke", "--output", str(out), "--episodes", "12", "--no-progress"]
+    assert train_main(argv) == EXIT_TERMINATED
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_by"] == "SIGTERM" and summary["interrupted"]
+    assert load_checkpoint(out)["counters"]["rounds"] == 2
+    assert "SIGTERM: finishing this round" in capsys.readouterr().out
+
+    calls.clear()
+    monkeypatch.setattr(BatchCollector, "collect", collect_then([signal.SIGINT, signal.SIGINT]))
+    with pytest.raises(SystemExit) as info:
+        train_main(["--resume", str(out), "--no-progress"])
+    assert info.value.code == EXIT_INTERRUPTED
+    assert "SIGINT again: stopping now" in capsys.readouterr().out
+    assert load_checkpoint(out)["counters"]["rounds"] <= 3  # not the round the signals came in
+    monkeypatch.setattr(BatchCollector, "collect", original)
+    assert train_main(["--resume", str(out), "--no-progress"]) == 0
+
+
+def test_summary_is_strict_json_and_the_episode_overshoot_is_explained(tmp_path, capsys):
+    out = tmp_path / "run"
+    # No periodic evaluation: the best evaluation's return is -inf in memory.
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--episodes", "3",
+                       "--set", "train.eval_episodes=0"]) == 0
+
+    def refuse(name):
+        raise ValueError(f"summary.json holds {name}")
+
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=refuse)
+    assert summary["best_eval"]["return"] is None
+    printed = capsys.readouterr().out
+    assert summary["counters"]["episodes"] > 3 and "(3 asked: a round collects at least" in printed
+
+
+def test_resuming_a_finished_run_keeps_its_closing_comparison(tmp_path, monkeypatch, capsys):
+    import sacfae.train as train_module
+
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--density", "simple",
+                       "--set", "train.final_episodes=1"]) == 0
+    final = json.loads((out / "summary.json").read_text())["final"]
+
+    def fly_again(*args, **kwargs):
+        raise AssertionError("the closing comparison was flown again")
+
+    monkeypatch.setattr(train_module, "final_comparison", fly_again)
+    capsys.readouterr()
+    assert train_main(["--resume", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "summary.json").read_text())["final"] == final
+    assert "closing comparison was kept" in capsys.readouterr().out
