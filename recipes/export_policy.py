@@ -25,6 +25,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from sacfae.cli import Parser, check_output_path
 from sacfae.modules import ENCODERS, make_actor, make_detach_module, make_encoder_module
 from sacfae.modules.export import (
     EXPORT_FORMATS,
@@ -41,7 +42,7 @@ HAVE_ONNX = all(importlib.util.find_spec(m) is not None for m in ("onnx", "onnxr
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = Parser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--checkpoint", type=Path, default=None, help="a run folder or checkpoint file to export")
     p.add_argument("--encoder", default="fae", choices=ENCODERS, help="without --checkpoint: the encoder to build")
     p.add_argument("--variant", default=None, help="FAE variant: paper (default) or release")
@@ -59,17 +60,24 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error('--formats onnx needs the export extra: pip install -e ".[export]"')
     if args.checkpoint is not None and not args.checkpoint.exists():
         p.error(f"--checkpoint {args.checkpoint}: no such run folder or file")
-    if args.output.exists() and not args.output.is_dir():
-        p.error(f"--output {args.output} is a file; give a folder")
+    try:
+        check_output_path(args.output)
+    except ValueError as err:
+        p.error(str(err))
+    if args.checkpoint is not None:
+        from sacfae.checkpoint import CheckpointError, load_policy
+
+        try:  # before anything is written: a truncated or foreign file is one line
+            args.policy = load_policy(args.checkpoint)
+        except CheckpointError as err:
+            p.error(f"--checkpoint: {err}")
     return args
 
 
 def _modules(args):
     """(encoder, actor, in_shape, state_dim, name): from the checkpoint, or built from shapes."""
     if args.checkpoint is not None:
-        from sacfae.checkpoint import load_policy
-
-        policy = load_policy(args.checkpoint)
+        policy = args.policy
         encoder, _, actor = policy.policy  # encoder -> detach -> actor
         specs_shape = tuple(encoder.module.net.in_shape)
         return encoder.eval(), actor, specs_shape, actor.module[0].module.measurement.in_dim, str(args.checkpoint)

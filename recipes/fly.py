@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.collections import PolyCollection
 from matplotlib.patches import Circle
 
-from sacfae.cli import check_device, quiet_libraries
+from sacfae.cli import Parser, check_device, quiet_libraries
 from sacfae.envs.config_tree import ConfigError, override
 from sacfae.envs.footprint import footprints
 from sacfae.envs.navigation import ForestNavEnv
@@ -36,12 +36,16 @@ from sacfae.envs.nav_config import NavConfig
 from sacfae.plotting import pyplot, show_depth
 from sacfae.policies import GoalSeekingPolicy, RandomPolicy
 from sacfae.rollout import PolicyError, fly_wave
+from sacfae.run_folder import RunFolderError, check_output_folder
 
 POLICIES = ("random", "goal", "checkpoint")
+OUTPUTS = ("trajectory.png", "flight.gif", "episode.json")
+"""What fly.py writes into ``--output`` (a folder holding anything else is refused)."""
+TIER_COLOURS = {"above": "#d5e8cc", "below": "#9fbf8f", "crossing": "#2f4f24"}
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", nargs="+", default=["goal"], metavar="KIND [PATH]",
                    help="random | goal | checkpoint PATH (default: goal)")
     p.add_argument("--density", default="medium", help="empty | simple | medium | complex, or obstacles per m²")
@@ -64,8 +68,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--policy checkpoint {args.policy[1]}: no such run folder or file")
     if args.seed < 0:
         p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.output.exists() and not args.output.is_dir():
-        p.error(f"--output {args.output} is a file; give a folder")
+    try:  # never into a training run's folder (it must stay resumable) nor one of other files
+        check_output_folder(args.output, OUTPUTS)
+    except RunFolderError as err:
+        p.error(str(err))
     try:
         check_device(args.device)
     except ValueError as err:
@@ -103,8 +109,8 @@ def forest_view(ax, forest, goal, altitude, half_extent, success_radius):
     tiers = {"below": [], "above": [], "crossing": []}
     for poly, lo, hi in footprints(forest):
         tiers["below" if hi < altitude else "above" if lo > altitude else "crossing"].append(poly)
-    for tier, colour in (("above", "#d5e8cc"), ("below", "#9fbf8f"), ("crossing", "#2f4f24")):
-        ax.add_collection(PolyCollection(tiers[tier], facecolors=colour, edgecolors="none"))
+    for tier in ("above", "below", "crossing"):
+        ax.add_collection(PolyCollection(tiers[tier], facecolors=TIER_COLOURS[tier], edgecolors="none"))
     ax.add_patch(Circle(goal[:2], success_radius, color="tab:red", alpha=0.5))
     ax.plot(0, 0, "k^", ms=8)
     ax.set_xlim(-half_extent, half_extent)
@@ -112,6 +118,20 @@ def forest_view(ax, forest, goal, altitude, half_extent, success_radius):
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+
+
+def legend_handles(altitude: float, crashed: bool):
+    """What the marks of ``trajectory.png`` mean: start, end, goal, the obstacle shades."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [Line2D([], [], marker="^", color="k", ls="", ms=8, label="start (home)"),
+            Line2D([], [], marker="x" if crashed else "o", color="r" if crashed else "k", ls="", ms=9,
+                   label="end (crash)" if crashed else "end"),
+            Patch(facecolor="tab:red", alpha=0.5, label="goal (success radius)"),
+            Patch(facecolor=TIER_COLOURS["crossing"], label=f"obstacle crossing the flight altitude ({altitude:g} m)"),
+            Patch(facecolor=TIER_COLOURS["below"], label="obstacle below it (undergrowth)"),
+            Patch(facecolor=TIER_COLOURS["above"], label="obstacle above it (canopy)")]
 
 
 def main(argv=None) -> None:
@@ -141,6 +161,8 @@ def main(argv=None) -> None:
         ax.annotate(f"crash at z {positions[-1, 2]:.1f} m", positions[-1, :2], textcoords="offset points",
                     xytext=(6, 6), fontsize=8, color="tab:red")
     fig.colorbar(sc, ax=ax, shrink=0.7, label="speed (m/s)")
+    ax.legend(handles=legend_handles(cfg.task.altitude, bool(stats["crash"])), loc="upper left", fontsize=7,
+              framealpha=0.85)
     ax.set_title(title, fontsize=9)
     fig.savefig(args.output / "trajectory.png", dpi=120)
     plt.close(fig)

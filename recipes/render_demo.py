@@ -30,7 +30,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib import patches  # noqa: E402
 
+from sacfae.cli import Parser, check_output_path  # noqa: E402
 from sacfae.envs.camera import DepthCamera  # noqa: E402
+from sacfae.envs.config_tree import ConfigError  # noqa: E402
 from sacfae.envs.forest import DENSITY_NAMES, FOREST_STYLES, ForestConfig, forest_obstacle_count  # noqa: E402
 from sacfae.envs.footprint import footprints  # noqa: E402
 from sacfae.envs.geometry import GEOM_NONE, GeomType, yaw_quat  # noqa: E402
@@ -38,11 +40,12 @@ from sacfae.envs.nav_config import NavConfig  # noqa: E402
 from sacfae.envs.scene import Scene  # noqa: E402
 from sacfae.plotting import DEPTH_LABEL, show_depth  # noqa: E402
 
+IMAGE_SUFFIXES = (".png", ".pdf", ".svg")
 VIEW_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#e377c2", "#8c564b", "#bcbd22")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+    parser = Parser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--density", default="medium",
                         help=f"forest density: one of {list(DENSITY_NAMES)} or obstacles per m^2")
@@ -50,7 +53,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="forest style: wild (clutter in the flight band, the default) or sparse (earlier releases)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the forest and the goal bearing")
     parser.add_argument("--num-views", type=int, default=4, help="headings rendered from home (1-8)")
-    parser.add_argument("--output", type=Path, default=Path("render_demo.png"), help="PNG to write")
+    parser.add_argument("--output", default="render_demo.png",
+                        help="image to write (.png, .pdf or .svg); a folder gets render_demo.png inside it")
     parser.add_argument("--mjcf", type=Path, default=None, help="MJCF to write (default: --output with .xml)")
     parser.add_argument("--device", default="cpu", help="torch device of the scene and the camera")
     args = parser.parse_args(argv)
@@ -60,8 +64,28 @@ def parse_args(argv=None) -> argparse.Namespace:
         args.density = float(args.density)
     except ValueError:
         pass  # a name; ForestConfig checks it
+    try:
+        ForestConfig(density=args.density, style=args.style)
+    except (ConfigError, ValueError) as err:
+        parser.error(f"--density {args.density}: {err}")
+    raw, args.output = args.output, Path(args.output)
+    if args.output.is_dir() or raw.endswith("/"):  # a folder: the default name inside it
+        args.output = args.output / "render_demo.png"
+    if args.output.suffix.lower() not in IMAGE_SUFFIXES:
+        parser.error(f"--output {args.output}: accepted image files end in {', '.join(IMAGE_SUFFIXES)} "
+                     "(or give a folder)")
     if args.mjcf is None:
         args.mjcf = args.output.with_suffix(".xml")
+    if args.mjcf.suffix.lower() != ".xml":
+        parser.error(f"--mjcf {args.mjcf}: an MJCF file ends in .xml")
+    for path, flag in ((args.output, "--output"), (args.mjcf, "--mjcf")):
+        if path.is_dir():
+            parser.error(f"{flag} {path} is a folder; give a file name")
+        try:
+            if not path.exists():  # an existing image is replaced; a path under a file never works
+                check_output_path(path, flag)
+        except ValueError as err:
+            parser.error(str(err))
     return args
 
 

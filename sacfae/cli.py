@@ -168,6 +168,7 @@ def _parse_train_args(argv):
                 Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.forest.density}-s{cfg.seed}-"
                                f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
         check_output_path(folder, "--resume" if args.resume is not None else "--output")
+        check_image_size(cfg)
         check_device(cfg.device)
         if cfg.collect.backend == "ray":
             check_ray_installed("collect.backend='ray'")
@@ -197,6 +198,22 @@ def read_run_config(folder: Path):
         raise ConfigError(f"{path} is not valid JSON ({err}); restore it or start over with --restart") from None
     except ConfigError as err:
         raise ConfigError(f"{path}: {err}") from None
+
+
+def check_image_size(cfg) -> None:
+    """``ConfigError`` naming the camera size if ``cfg.model.encoder`` cannot take its images
+    (the focus stages halve H and W three times): the networks are built once on the CPU here,
+    before anything is written, with the message of the encoder's own check."""
+    from .modules.factories import make_decoder, make_encoder
+
+    cam = cfg.env.camera
+    shape = (cam.frame_stack, cam.height, cam.width)
+    try:
+        make_encoder(cfg.model.encoder, shape, cfg.model.feature_dim)
+        make_decoder(cfg.model.encoder, shape, cfg.model.feature_dim)
+    except ValueError as err:
+        raise ConfigError(f"env.camera.width={cam.width}, env.camera.height={cam.height} do not fit "
+                          f"model.encoder={cfg.model.encoder!r}: {err}") from None
 
 
 def check_output_path(path: Path, flag: str = "--output") -> None:

@@ -29,3 +29,27 @@ def test_render_demo_writes_a_readable_png_and_a_loadable_mjcf(tmp_path):
     assert len(np.unique(image[..., :3].reshape(-1, 3), axis=0)) > 500
     model = mujoco.MjModel.from_xml_path(str(out["mjcf"]))
     assert model.ngeom > 10 and (model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE).sum() == 1
+
+
+def test_a_folder_as_output_gets_the_default_name_inside_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs").mkdir()
+    for given in ("runs/", "runs", "new/"):
+        args = _load_recipe().parse_args(["--output", given])
+        folder = given.rstrip("/")
+        assert args.output == Path(folder) / "render_demo.png" and args.mjcf == Path(folder) / "render_demo.xml"
+
+
+def test_bad_density_and_output_are_one_line_and_write_nothing(tmp_path, capsys):
+    import pytest
+
+    (tmp_path / "afile.txt").write_text("mine")
+    for argv, message in ((["--density", "foo"], "--density foo: unknown forest density 'foo'"),
+                          (["--output", str(tmp_path / "x.txt")], "accepted image files end in .png, .pdf, .svg"),
+                          (["--output", str(tmp_path / "afile.txt" / "d.png")], "which is a file"),
+                          (["--mjcf", str(tmp_path / "forest.txt")], "an MJCF file ends in .xml")):
+        with pytest.raises(SystemExit) as info:
+            _load_recipe().parse_args(argv)
+        err = capsys.readouterr().err
+        assert info.value.code == 2 and len(err.strip().splitlines()) == 1 and message in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile.txt"]

@@ -285,3 +285,11 @@ def test_resuming_a_finished_run_keeps_its_closing_comparison(tmp_path, monkeypa
     assert train_main(["--resume", str(out), "--no-progress"]) == 0
     assert json.loads((out / "summary.json").read_text())["final"] == final
     assert "closing comparison was kept" in capsys.readouterr().out
+
+
+def test_a_camera_size_the_encoder_cannot_take_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "run"
+    err = _one_error_line(capsys, ["--preset", "smoke", "--set", "env.camera.width=8", "--set",
+                                   "env.camera.height=6", "--output", str(out)])
+    assert "env.camera.width=8, env.camera.height=6 do not fit model.encoder='fae'" in err
+    assert "divisible by 8" in err and not out.exists()
