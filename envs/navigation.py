@@ -98,6 +98,9 @@ class ForestNavEnv(EnvBase):
                  preset: str = "paper", scene: Scene | None = None, **overrides):
         if not (isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs >= 1):
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if torch.device(device).type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"device={device!r}: this torch build or machine has no CUDA device "
+                             f"(torch {torch.__version__}); use device='cpu'")
         self.config = nav_config(preset, overrides, base=config)
         cfg = self.config
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
@@ -361,7 +364,14 @@ class ForestNavEnv(EnvBase):
         self._require_reset()
         cfg, s = self.config, self._state
         task, cam, rew, dyc = cfg.task, cfg.camera, cfg.reward, cfg.dynamics
-        action = self._check_action(tensordict.get("action").to(self.device, torch.float32))
+        action = tensordict.get("action", None)
+        if action is None:
+            raise KeyError(f"step() needs an 'action' entry of shape ({self.num_envs}, 4) in [-1, 1]; the "
+                           f"tensordict holds {sorted(str(k) for k in tensordict.keys())}")
+        if not action.is_floating_point():
+            raise TypeError(f"action has dtype {action.dtype}; expected a floating tensor in [-1, 1] "
+                            "(float32), e.g. the output of a tanh policy")
+        action = self._check_action(action.to(self.device, torch.float32))
         prev_pos = s["drone"].pos
         drone = dyn.step_dynamics(s["drone"], dyn.action_to_command(action, dyc), dyc)
         s["drone"] = drone

@@ -341,3 +341,19 @@ def test_actions_of_the_wrong_shape_and_numeric_reset_masks():
         env.reset(td.clone().set("_reset", torch.tensor([[2], [0], [1]])))
     with pytest.raises(ValueError, match=r"'_reset' mask of shape \(3, 2\)"):
         env.reset(td.clone().set("_reset", torch.ones(3, 2, dtype=torch.bool)))
+
+
+def test_a_step_without_action_or_with_integer_actions_is_named():
+    env = ForestNavEnv(num_envs=2, seed=0, forest={"density": 0.0})
+    td = env.reset()
+    with pytest.raises(KeyError, match="step\\(\\) needs an 'action' entry of shape \\(2, 4\\)"):
+        env.step(td.clone())
+    with pytest.raises(TypeError, match="action has dtype torch.int64; expected a floating tensor"):
+        step(env, td, torch.zeros(2, 4, dtype=torch.int64))
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the answer of a torch without CUDA")
+def test_cuda_on_a_cpu_torch_is_a_clear_error():
+    with pytest.raises(ValueError, match="device='cuda': this torch build or machine has no CUDA device.*"
+                                         "use device='cpu'"):
+        ForestNavEnv(num_envs=1, device="cuda", forest={"density": "medium"})
