@@ -141,6 +141,7 @@ def evaluate(
     results: dict[str, list[Episode]] = {}
     resolved: dict[str, Any] = {}
     seconds: dict[str, float] = {}
+    radii: dict[str, float] = {}
     bar = tqdm(total=episodes * len(scenes), desc="evaluate", unit="episode", disable=not progress)
     acting = None
     try:
@@ -149,6 +150,7 @@ def evaluate(
             config = scene_config(scene, env_config, env_overrides, (densities or {}).get(scene))
             env = ForestNavEnv(num_envs, config, device=device, seed=wave_seed(seed, scene, 0))
             resolved = to_dict(config)
+            radii[scene] = config.task.success_radius  # SPL's shortest path ends on this circle
             acting = policy.build(env) if isinstance(policy, PolicyFactory) else as_policy(policy)
             bar.set_postfix(scene=scene)
             was_training = getattr(acting, "training", False)
@@ -182,7 +184,8 @@ def evaluate(
         col = {k: np.array([e.stats[k] for e in eps]) for k in EPISODE_KEYS}
         metrics[scene] = compute_metrics(col["success"], col["crash"], col["timeout"],
                                          col["start_goal_distance"], col["path_length"],
-                                         col["flight_time"], col["max_speed"], seed=seed)
+                                         col["flight_time"], col["max_speed"], seed=seed,
+                                         success_radius=radii[scene])
     label = name or (policy.name if isinstance(policy, PolicyFactory) else type(acting).__name__)
     config = {"policy": label, "scenes": list(scenes), "episodes": episodes, "seed": seed,
               "num_envs": num_envs, "device": str(device), "dt": resolved["dynamics"]["dt"],

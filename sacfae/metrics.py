@@ -5,9 +5,15 @@ returns an :class:`Estimate` (point value + interval). Definitions, SPEC §7:
 
 - success rate SR, crash rate CR, timeout rate TR: fraction of episodes with that outcome;
   interval: Wilson score interval (well behaved at 0 and 1, unlike the normal approximation).
-- SPL, paper eq. (4): ``(1/N) Σ S_i · l_i / max(p_i, l_i)`` with ``l_i`` the start-goal
-  distance and ``p_i`` the flown path length; failures count 0. A straight flight scores 1, a
-  detour of twice the distance 0.5.
+- SPL, paper eq. (4): ``(1/N) Σ S_i · l_i / max(p_i, l_i)`` with ``p_i`` the flown path length
+  and ``l_i`` the length of the shortest successful path: the start-goal distance less the
+  success radius (success is reaching the disc of ``success_radius`` = 1 m around the goal, so a
+  straight flight is ``d_i - r`` long, 19 m for the 20 m goal). The paper calls ``l_i`` "the
+  Euclidean distance from the home point to the target point", which SPL's definition (Anderson et
+  al. 2018: the shortest-path distance *to the success region*) equals only for a point-sized
+  goal; taken literally, every success flown in 19-20 m would score 1.00 and a 5 % detour would be
+  invisible. Failures count 0; a straight flight scores 1, a detour of twice its length 0.5; a
+  success that starts inside the radius (``l_i = 0``: nothing to fly) counts 1.
 - average speed: mean over *all* episodes of ``path_length / flight_time`` (the paper averages
   "the average speed of each episode"; SAC_ViT's 0.86 m/s with SR 0 shows failures count).
 - max speed: the largest instantaneous speed over all episodes (max of per-episode maxima).
@@ -50,6 +56,9 @@ __all__ = [
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
+SUCCESS_RADIUS = 1.0
+"""The task's default success radius in metres (``sacfae.envs.nav_config.TaskConfig``; a test
+checks they agree): SPL's default when a caller does not pass the env's own."""
 
 
 class MetricInputError(ValueError):
@@ -202,25 +211,28 @@ def timeout_rate(timeout, confidence: float = CONFIDENCE) -> Estimate:
     return _rate(timeout, "timeout", confidence)
 
 
-def spl_per_episode(success, start_goal_distance, path_length) -> np.ndarray:
-    """Per-episode terms ``S_i · l_i / max(p_i, l_i)`` of paper eq. (4)."""
+def spl_per_episode(success, start_goal_distance, path_length, success_radius: float = SUCCESS_RADIUS) -> np.ndarray:
+    """Per-episode terms ``S_i · l_i / max(p_i, l_i)`` of paper eq. (4), ``l_i`` the shortest
+    path to the success region: ``start_goal_distance - success_radius`` (module docstring)."""
     s = _flags(success, "success")
-    l = _non_negative(start_goal_distance, "start_goal_distance")
+    d = _non_negative(start_goal_distance, "start_goal_distance")
     p = _non_negative(path_length, "path_length")
-    _same_length(success=s, start_goal_distance=l, path_length=p)
-    if np.any((s == 1) & (l == 0)):
-        raise MetricInputError("start_goal_distance is 0 for a successful episode; SPL is undefined")
-    # Failures score 0 whatever their lengths; guard the 0/0 of a failed zero-length episode.
+    _same_length(success=s, start_goal_distance=d, path_length=p)
+    if not (isinstance(success_radius, (int, float)) and math.isfinite(success_radius) and success_radius >= 0):
+        raise MetricInputError(f"success_radius must be a finite number >= 0 (m), got {success_radius!r}")
+    l = np.maximum(d - success_radius, 0.0)
+    # Failures score 0 whatever their lengths; a success with nothing to fly (l = 0) scores 1.
     denom = np.maximum(np.maximum(p, l), np.finfo(np.float64).tiny)
-    return np.where(s == 1, l / denom, 0.0)
+    return np.where(s == 1, np.where(l > 0, l / denom, 1.0), 0.0)
 
 
 def spl(
     success, start_goal_distance, path_length, confidence: float = CONFIDENCE,
-    resamples: int = RESAMPLES, seed: int = 0,
+    resamples: int = RESAMPLES, seed: int = 0, success_radius: float = SUCCESS_RADIUS,
 ) -> Estimate:
-    """Success weighted by path length, paper eq. (4), with a bootstrap interval."""
-    terms = spl_per_episode(success, start_goal_distance, path_length)
+    """Success weighted by path length, paper eq. (4) (``l_i`` the shortest path into the
+    success radius), with a bootstrap interval."""
+    terms = spl_per_episode(success, start_goal_distance, path_length, success_radius)
     low, high = bootstrap_interval(terms, np.mean, confidence, resamples, seed)
     return Estimate(float(terms.mean()), low, high, terms.size, "bootstrap")
 
@@ -252,6 +264,7 @@ def max_speed(
 def compute_metrics(
     success, crash, timeout, start_goal_distance, path_length, flight_time, episode_max_speed,
     confidence: float = CONFIDENCE, resamples: int = RESAMPLES, seed: int = 0,
+    success_radius: float = SUCCESS_RADIUS,
 ) -> SceneMetrics:
     """All Table 2 metrics of one scene; each episode must end in exactly one outcome."""
     s = _flags(success, "success")
@@ -276,13 +289,13 @@ def compute_metrics(
         success_rate=success_rate(s, confidence),
         crash_rate=crash_rate(c, confidence),
         timeout_rate=timeout_rate(t, confidence),
-        spl=spl(s, start_goal_distance, path_length, **kwargs),
+        spl=spl(s, start_goal_distance, path_length, success_radius=success_radius, **kwargs),
         average_speed=average_speed(path_length, flight_time, **kwargs),
         max_speed=max_speed(episode_max_speed, **kwargs),
     )
 
 
-def summarize(records: Sequence[Mapping[str, float]]) -> dict[str, float]:
+def summarize(records: Sequence[Mapping[str, float]], success_radius: float = SUCCESS_RADIUS) -> dict[str, float]:
     """Point values of a list of episode records (the env's ``("episode", k)`` statistics):
     success / crash / timeout rate, SPL (paper eq. 4), mean return, length and speed, and the
     count ``episodes``; empty input gives an empty dict. For logs; tables use :func:`compute_metrics`."""
@@ -294,5 +307,6 @@ def summarize(records: Sequence[Mapping[str, float]]) -> dict[str, float]:
     return {"success_rate": float(col["success"].mean()), "crash_rate": float(col["crash"].mean()),
             "timeout_rate": float(col["timeout"].mean()), "return": float(col["return"].mean()),
             "length": float(col["length"].mean()),
-            "spl": float(spl_per_episode(col["success"], col["start_goal_distance"], col["path_length"]).mean()),
+            "spl": float(spl_per_episode(col["success"], col["start_goal_distance"], col["path_length"],
+                                         success_radius).mean()),
             "mean_speed": float(col["mean_speed"].mean()), "episodes": float(len(records))}

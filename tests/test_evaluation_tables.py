@@ -8,7 +8,7 @@ from sacfae.tables import PAPER_TABLE2, SCENES, format_table, format_table2
 
 def _metrics(success, crash, timeout, paths, times, vmax):
     n = len(success)
-    return compute_metrics(success, crash, timeout, [20.0] * n, paths, times, vmax)
+    return compute_metrics(success, crash, timeout, [21.0] * n, paths, times, vmax)  # 20 m to the success circle
 
 
 @pytest.fixture

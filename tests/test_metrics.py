@@ -23,23 +23,39 @@ from sacfae.metrics import (
 
 
 def test_spl_of_straight_flight_is_one():
-    assert spl([1], [20.0], [20.0]).value == pytest.approx(1.0)
+    # The goal counts as reached within 1 m: the straight successful flight from 20 m is 19 m long.
+    assert spl([1], [20.0], [19.0]).value == pytest.approx(1.0)
+    assert spl([1], [20.0], [20.0], success_radius=0.0).value == pytest.approx(1.0)  # a point goal
 
 
 def test_spl_of_detour_twice_the_distance_is_half():
-    assert spl([1], [20.0], [40.0]).value == pytest.approx(0.5)
+    assert spl([1], [20.0], [38.0]).value == pytest.approx(0.5)
 
 
 def test_spl_failures_count_zero_and_mean_over_all_episodes():
-    # straight success, 2x detour success, a short failure, a crash after a straight 20 m flight
-    terms = spl_per_episode([1, 1, 0, 0], [20, 20, 20, 20], [20, 40, 5, 20])
+    # straight success, 2x detour success, a short failure, a crash after a straight 19 m flight
+    terms = spl_per_episode([1, 1, 0, 0], [20, 20, 20, 20], [19, 38, 5, 19])
     np.testing.assert_allclose(terms, [1.0, 0.5, 0.0, 0.0])
-    assert spl([1, 1, 0, 0], [20, 20, 20, 20], [20, 40, 5, 20]).value == pytest.approx(0.375)
+    assert spl([1, 1, 0, 0], [20, 20, 20, 20], [19, 38, 5, 19]).value == pytest.approx(0.375)
 
 
-def test_spl_path_shorter_than_distance_is_capped_at_one():
-    # The goal counts as reached within 1 m, so a path can be shorter than l_i: max(p, l) caps it.
-    assert spl([1], [20.0], [19.2]).value == pytest.approx(1.0)
+def test_spl_measures_from_the_success_radius_not_the_goal_centre():
+    # A near-straight 19.3 m success from 20 m is no longer a perfect 1.00 (issue #25): 19 / 19.3.
+    assert spl([1], [20.0], [19.3]).value == pytest.approx(19.0 / 19.3)
+    assert spl([1], [20.0], [19.3]).value < 0.99
+    assert spl([1], [20.0], [19.3], success_radius=2.0).value == pytest.approx(18.0 / 19.3)
+    # The shortest successful path is the floor: nothing shorter exists, and max(p, l) caps it.
+    assert spl([1], [20.0], [18.9]).value == pytest.approx(1.0)
+    assert spl([1], [0.5], [0.2]).value == 1.0  # started inside the radius: nothing to fly
+    with pytest.raises(MetricInputError, match="success_radius must be a finite number >= 0"):
+        spl([1], [20.0], [19.0], success_radius=-1.0)
+
+
+def test_spl_default_radius_is_the_tasks():
+    from sacfae.envs.nav_config import TaskConfig
+    from sacfae.metrics import SUCCESS_RADIUS
+
+    assert SUCCESS_RADIUS == TaskConfig().success_radius
 
 
 def test_rates_on_hand_made_outcomes():
@@ -98,7 +114,7 @@ def test_bootstrap_is_seeded_and_brackets_the_mean():
 
 
 def test_constant_values_give_a_degenerate_interval():
-    est = spl([1, 1, 1], [20, 20, 20], [20, 20, 20])
+    est = spl([1, 1, 1], [20, 20, 20], [19, 19, 19])
     assert (est.value, est.low, est.high) == (1.0, 1.0, 1.0)
 
 
@@ -107,7 +123,7 @@ def test_compute_metrics_table_row():
         success=[1, 1, 0, 0],
         crash=[0, 0, 1, 0],
         timeout=[0, 0, 0, 1],
-        start_goal_distance=[20, 20, 20, 20],
+        start_goal_distance=[21, 21, 21, 21],  # 20 m to the 1 m success circle
         path_length=[20, 40, 5, 12],
         flight_time=[10, 20, 5, 20],
         episode_max_speed=[2.5, 3.1, 1.5, 0.9],
