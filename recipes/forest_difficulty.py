@@ -84,8 +84,9 @@ def measure(style: str, density: float, preset: str, args) -> dict:
             "forests": args.forests}
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    fig, (ax_sr, ax_block) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+def plot(rows: list[dict], path: Path):
+    """The two panels; returns the figure (closed, already saved) for tests of its layout."""
+    fig, (ax_sr, ax_block) = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
     colours = {"wild": "#2ca02c", "sparse": "#8c564b"}
     for style in dict.fromkeys(r["style"] for r in rows):
         pts = sorted((r for r in rows if r["style"] == style), key=lambda r: r["density_per_m2"])
@@ -97,24 +98,32 @@ def plot(rows: list[dict], path: Path) -> None:
         ax_block.plot(x, [r["blocked_share"] for r in pts], marker="o", ms=4, color=c, label=f"{style}: blocked share")
         ax_block.plot(x, [r["clear_paths"] for r in pts], marker="s", ms=4, ls="--", color=c,
                       label=f"{style}: paths with no blocked point")
+        # Preset names: one style's above its points, the other's below, so the two never collide.
+        above = style == next(iter(dict.fromkeys(r["style"] for r in rows)))
         for r in pts:
             if r["preset"]:
                 ax_sr.annotate(r["preset"], (r["density_per_m2"], r["blind_sr"]), textcoords="offset points",
-                               xytext=(5, 6), fontsize=8, color=c)
-    for lo, hi, name in ((0.40, 0.60, "simple"), (0.15, 0.30, "medium"), (0.0, 0.10, "complex")):
+                               xytext=(5, 6 if above else -12), fontsize=8, color=c)
+    bands = ((0.40, 0.60, "simple"), (0.15, 0.30, "medium"), (0.0, 0.10, "complex"))
+    for lo, hi, _ in bands:
         ax_sr.axhspan(lo, hi, color="0.85", alpha=0.5, lw=0)
-        ax_sr.text(0.995, hi, f"{name} target ", transform=ax_sr.get_yaxis_transform(), ha="right",
-                   va="top", fontsize=7, color="0.4")
+    # The bands' names outside the plot, on a right-hand axis: never over a point or its label.
+    names = ax_sr.twinx()
+    names.set(ylim=(0, 1), yticks=[(lo + hi) / 2 for lo, hi, _ in bands])
+    names.set_yticklabels([f"{name} target" for *_, name in bands], fontsize=7, color="0.4")
+    names.tick_params(length=0)
     ax_sr.set(xlabel="density (obstacles per m²)", ylabel="blind success rate (Wilson 95 %)", ylim=(0, 1),
               title="Goal-seeking controller, no camera")
     ax_block.set(xlabel="density (obstacles per m²)", ylabel="share", ylim=(0, 1),
                  title="Straight home→goal path at 2 m (clearance < 0.3 m)")
-    ax_sr.legend(fontsize=8)
-    ax_block.legend(fontsize=8)
+    # Legends under their plots, not over the curves.
+    ax_sr.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
+    ax_block.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
     for ax in (ax_sr, ax_block):
         ax.grid(True, lw=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def main(argv=None) -> int:

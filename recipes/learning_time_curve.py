@@ -68,6 +68,11 @@ def main(argv=None) -> int:
                             fmt=marker, color=colour, capsize=3, markersize=7,
                             label=f"seed {config['seed']}: {'kept policy' if name == 'learned' else 'blind'}, "
                                   f"100 held-out episodes")
+    # From 0 and at least a minute wide: one validation alone would otherwise get an axis of
+    # 0.93335-0.93360 min.
+    ends = [line.get_xdata() for line in ax.get_lines()]
+    last = max((float(max(x)) for x in ends if len(x)), default=0.0)
+    ax.set_xlim(0.0, max(1.0, 1.05 * last))
     ax.set_xlabel("wall-clock time of the run (minutes)")
     ax.set_ylabel("success rate, medium forest")
     ax.set_ylim(-0.03, 1.0)

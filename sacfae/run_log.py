@@ -106,6 +106,18 @@ def _complete(row: list[str], width: int) -> bool:
     return True
 
 
+def _run_title(folder: Path) -> str:
+    import json
+
+    title = f"learning curve of {folder.resolve().name}"
+    try:
+        cfg = json.loads((folder / "config.json").read_text())
+        return (f"{title}: preset {cfg['preset']}, encoder {cfg['model']['encoder']}, "
+                f"{cfg['env']['forest']['density']} forest, seed {cfg['seed']}")
+    except (OSError, ValueError, KeyError, TypeError):
+        return title
+
+
 def read_csv(path: str | os.PathLike) -> list[dict[str, float]]:
     """The whole rows of a ``progress.csv`` as dicts of floats (blank cells omitted)."""
     with open(path, newline="") as f:
@@ -118,12 +130,14 @@ def read_csv(path: str | os.PathLike) -> list[dict[str, float]]:
 
 def plot_learning_curve(csv_path: str | os.PathLike, png_path: str | os.PathLike) -> Path:
     """Learning-curve PNG from a ``progress.csv``: return and success rate against episodes
-    (training episodes of each row, and the greedy evaluations where there are some)."""
+    (training episodes of each row, and the greedy evaluations where there are some), titled with
+    the run's folder name and, from its ``config.json`` when there is one, preset, encoder, forest."""
     from .plotting import pyplot
 
     plt = pyplot()
     rows = read_csv(csv_path)
-    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(10, 3.9))
+    fig.suptitle(_run_title(Path(csv_path).parent), fontsize=10)
     for ax, key, label in ((ax_r, "return", "return"), (ax_s, "success_rate", "success rate")):
         for ns, style in (("train", "-"), ("eval", "o--")):
             pts = [(r["train/episodes"], r[f"{ns}/{key}"]) for r in rows if f"{ns}/{key}" in r]
@@ -132,7 +146,8 @@ def plot_learning_curve(csv_path: str | os.PathLike, png_path: str | os.PathLike
         ax.set_xlabel("finished training episodes")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
     ax_s.set_ylim(-0.05, 1.05)
     fig.tight_layout()
     fig.savefig(png_path, dpi=100)
