@@ -19,16 +19,16 @@ RoundStats`` as :class:`sacfae.collect.BatchCollector`, so the trainer does not 
   (and on the learner's own env, which the log reads).
 
 Ray is started by TorchRL's ``RayCollector`` (``ray.init(address=collect.ray_address)``: ``None``
-starts a local instance) unless the process has already started it.
+starts a local instance, with :func:`sacfae.cli.ray_init_options`: quiet unless ``--verbose``)
+unless the process has already started it.
 """
 
 from __future__ import annotations
 
-import os
-
 import torch
 from torchrl.envs.utils import ExplorationType
 
+from .cli import ray_init_options
 from .collect import STORED_KEYS, RoundStats, episode_records
 
 __all__ = ["WORKER_SEED_STRIDE", "EnvFactory", "RayBatchCollector"]
@@ -108,8 +108,7 @@ class RayBatchCollector:
             total_frames=ENDLESS, sync=True, init_random_frames=random_steps, exploration_type=ExplorationType.RANDOM,
             device=rc.worker_device, storing_device="cpu", num_collectors=rc.workers,
             remote_configs={"num_cpus": 1, "num_gpus": gpus, "memory": WORKER_MEMORY},
-            ray_init_config={"address": rc.ray_address, "include_dashboard": False,
-                             "log_to_driver": bool(os.environ.get("SACFAE_VERBOSE"))},
+            ray_init_config=ray_init_options(rc.ray_address),
             collector_kwargs={"auto_register_policy_transforms": False},  # the env has every key the policy reads
         )
         policy.train(was_training)
