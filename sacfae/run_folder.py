@@ -8,7 +8,8 @@ lifetime, so no run is ever overwritten or mixed with another:
   unless ``restart`` is given (then exactly the run's own files are removed first), and a folder
   holding anything else (a user's own ``progress.csv``, say) is always refused;
 - ``resume`` needs a run folder with a checkpoint; a run killed before its first checkpoint has
-  nothing to resume (``restart`` starts it over);
+  nothing to resume (``restart`` starts it over). Other files beside the run (an evaluation an
+  earlier version let in) do not stop a resume, which writes only the run's own names;
 - a second process on a locked folder is refused at once, naming the holder's pid;
 - temporary files left by a process killed mid-write (``.checkpoint.pt.tmp-<pid>``, ...) are
   removed once the lock is held.
@@ -136,7 +137,7 @@ def open_run_folder(path: str | os.PathLike, *, resume: bool = False, restart: b
     entries = sorted(p.name for p in path.iterdir()) if path.is_dir() else []
     foreign = [name for name in entries if name not in RUN_FILES and not name.startswith(_TEMP_PREFIXES)]
     is_run = "config.json" in entries
-    if foreign:
+    if foreign and not (resume and is_run):  # a resume writes only the run's names: others stay untouched
         what = "a run and other files" if is_run else "files that are not a sacfae run"
         raise RunFolderError(f"{path} holds {what} ({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); "
                              "choose another --output")

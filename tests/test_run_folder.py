@@ -103,3 +103,16 @@ def test_resume_of_a_folder_another_run_holds_names_the_holder(tmp_path):
             open_run_folder(run, resume=True)
     with pytest.raises(RunFolderError, match="no checkpoint yet"):
         open_run_folder(run, resume=True)
+
+
+def test_a_run_with_other_files_beside_it_stays_resumable(tmp_path):
+    run = tmp_path / "run"
+    with open_run_folder(run):
+        for name in ("config.json", "checkpoint.pt", "progress.csv"):
+            (run / name).write_text("{}")
+    (run / "metrics.json").write_text("an evaluation written here by an earlier version")
+    with open_run_folder(run, resume=True) as folder:
+        assert folder.resumed
+    assert (run / "metrics.json").read_text().startswith("an evaluation")
+    with pytest.raises(RunFolderError, match="holds a run and other files \\(metrics.json\\)"):
+        open_run_folder(run, restart=True)
