@@ -6,9 +6,11 @@ field (dotted keys, e.g. ``--set optim.lr=1e-4``); evaluation's ``--env KEY=VALU
 ``NavConfig`` field (``--env camera.noise.variance=0``). Both go through the one config parser.
 With no ``--preset`` the ``laptop`` preset runs and says so.
 
-Every mistake is answered in one or two lines naming the value and what is accepted, with exit
-status 2 and nothing written (argparse's convention); a run interrupted by Ctrl-C exits with 130
-after its checkpoint. Warp's and TorchRL's messages are silenced unless ``--verbose``.
+Every mistake is answered in one line naming the value and what is accepted, with exit status 2
+and nothing written (argparse's convention, without its usage block); a run stopped by Ctrl-C or
+SIGTERM exits with 130 / 143 after its checkpoint. Warp's, TorchRL's and Ray's messages are
+silenced unless ``--verbose``. Only light modules load before the input is checked, so ``--help``
+and mistakes take well under a second.
 """
 
 from __future__ import annotations
@@ -116,8 +118,7 @@ def _parse_pairs(items: Sequence[str], flag: str) -> dict[str, Any]:
 # ---------------------------------------------------------------------------- training
 
 def build_train_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="sacfae-train",
-                                description="Train SAC_FAE (paper Algorithm 1) in the forest env.")
+    p = Parser(prog="sacfae-train", description="Train SAC_FAE (paper Algorithm 1) in the forest env.")
     p.add_argument("--preset", choices=PRESET_NAMES, default=None,
                    help=f"config preset (default: {DEFAULT_PRESET}: learns to fly through the medium forest on a CPU)")
     p.add_argument("--encoder", choices=ENCODER_NAMES, default=None, help="image encoder")
@@ -454,6 +455,9 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
                           progress=not args.no_progress)
     except (EvaluationError, ConfigError, ValueError) as exc:
         parser.error(str(exc))
+    except KeyboardInterrupt:
+        print("sacfae-evaluate: interrupted; no evaluation written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     from .tables import format_table, format_table2
 
     written = write_outputs(result, output, videos=args.videos, plots=args.plots, replace=args.overwrite)

@@ -210,3 +210,16 @@ def test_env_from_a_broken_config_names_the_file(capsys, tmp_path):
     (run / "config.json").write_text("{ not json")
     err = _error(capsys, ["--policy", "goal", "--env-from", str(run), "--output", str(tmp_path / "out")])
     assert f"{run / 'config.json'} is not valid JSON" in err
+
+
+def test_ctrl_c_during_an_evaluation_is_one_line_and_exit_130(capsys, tmp_path, monkeypatch):
+    import sacfae.evaluation
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sacfae.evaluation, "evaluate", interrupted)
+    assert main(["--policy", "goal", "--episodes", "2", "--output", str(tmp_path / "out"), *TINY_ARGS]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "sacfae-evaluate: interrupted; no evaluation written"
+    assert not (tmp_path / "out").exists()
