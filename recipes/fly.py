@@ -153,7 +153,7 @@ def main(argv=None) -> None:
     plt = pyplot()
     args.output.mkdir(parents=True, exist_ok=True)
 
-    fig, ax = plt.subplots(figsize=(7, 7), layout="constrained")
+    fig, ax = plt.subplots(figsize=(7, 7.6), layout="constrained")
     forest_view(ax, *view)
     sc = ax.scatter(positions[:, 0], positions[:, 1], c=speeds, s=6, cmap="viridis", zorder=3)
     ax.plot(positions[-1, 0], positions[-1, 1], "rx" if stats["crash"] else "ko", ms=9, zorder=4)
@@ -161,8 +161,8 @@ def main(argv=None) -> None:
         ax.annotate(f"crash at z {positions[-1, 2]:.1f} m", positions[-1, :2], textcoords="offset points",
                     xytext=(6, 6), fontsize=8, color="tab:red")
     fig.colorbar(sc, ax=ax, shrink=0.7, label="speed (m/s)")
-    ax.legend(handles=legend_handles(cfg.task.altitude, bool(stats["crash"])), loc="upper left", fontsize=7,
-              framealpha=0.85)
+    ax.legend(handles=legend_handles(cfg.task.altitude, bool(stats["crash"])), loc="upper center",
+              bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=7, frameon=False)  # under the map, not over it
     ax.set_title(title, fontsize=9)
     fig.savefig(args.output / "trajectory.png", dpi=120)
     plt.close(fig)

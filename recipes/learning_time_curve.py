@@ -12,7 +12,6 @@ their 95 % intervals) drawn at the run's end. Writes ``learning_time_curve.csv``
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import sys
@@ -23,6 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from sacfae.cli import Parser, check_output_path  # noqa: E402
 from sacfae.run_log import read_csv  # noqa: E402
 
 COLUMNS = ("run", "seed", "episodes", "elapsed_s", "eval_success_rate", "eval_episodes")
@@ -41,13 +41,17 @@ def run_rows(folder: Path) -> tuple[list[dict], dict | None, dict]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = Parser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="training run folders")
     parser.add_argument("--output", type=Path, required=True, help="folder for the CSV and the PNG")
     args = parser.parse_args(argv)
     for folder in args.runs:
         if not (folder / "progress.csv").is_file() or not (folder / "config.json").is_file():
             parser.error(f"{folder} is not a training run folder (no progress.csv / config.json)")
+    try:
+        check_output_path(args.output)
+    except ValueError as err:
+        parser.error(str(err))
     args.output.mkdir(parents=True, exist_ok=True)
 
     fig, ax = plt.subplots(figsize=(8, 4.5))

@@ -46,3 +46,12 @@ def test_a_folder_that_is_no_run_is_refused(tmp_path, capsys):
         recipe().main([str(tmp_path), "--output", str(tmp_path / "out")])
     assert exc.value.code == 2 and "is not a training run folder" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_output_under_a_file_is_one_line(tmp_path, capsys):
+    fake_run(tmp_path / "a", 0, finished=False)
+    (tmp_path / "afile.txt").write_text("mine")
+    with pytest.raises(SystemExit) as exc:
+        recipe().main([str(tmp_path / "a"), "--output", str(tmp_path / "afile.txt" / "curve")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "which is a file" in err
