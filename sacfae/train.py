@@ -124,8 +124,8 @@ def print_summary(summary: dict) -> None:
           f"{c['elapsed_s']:.0f} s -> {summary['folder']}")
     asked, per_round = summary.get("episodes_asked"), summary.get("episodes_per_round")
     if asked is not None and c["episodes"] > asked:
-        print(f"  ({asked} asked: a round collects at least {per_round} episodes and finishes every episode "
-              f"in flight, so the last round ended at {c['episodes']})")
+        print(f"  ({asked} asked: training stops after the round that reaches them, and a round counts every "
+              f"episode that ended in it, at least {per_round}, so {c['episodes']} finished)")
     best = summary.get("best_eval")
     if best and best["success_rate"] >= 0:
         print(f"best periodic greedy evaluation: success {best['success_rate']:.2f}, return {best['return']:.1f} "
