@@ -34,8 +34,8 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from .envs.config_tree import ConfigError  # noqa: E402
 from .envs.forest_config import PAPER_DENSITIES  # noqa: E402
 
-__all__ = ["DEFAULT_PRESET", "Parser", "train_main", "evaluate_main", "parse_train_args", "check_device", "quiet_libraries",
-           "ray_init_options"]
+__all__ = ["DEFAULT_PRESET", "Parser", "train_main", "evaluate_main", "parse_train_args", "check_device",
+           "quiet_libraries", "ray_init_options"]
 
 DEFAULT_PRESET = "laptop"
 EXIT_INTERRUPTED = 130

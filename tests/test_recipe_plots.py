@@ -60,7 +60,8 @@ def test_one_validation_gets_a_time_axis_from_zero(tmp_path, saved):
 def test_the_difficulty_plot_labels_do_not_overlap(tmp_path):
     rows = []
     for style, shift in (("wild", 0.0), ("sparse", 0.01)):
-        for preset, density, sr in (("simple", 0.05, 0.5), ("medium", 0.12, 0.22), ("complex", 0.2, 0.05), ("", 0.3, 0.0)):
+        for preset, density, sr in (("simple", 0.05, 0.5), ("medium", 0.12, 0.22), ("complex", 0.2, 0.05),
+                                    ("", 0.3, 0.0)):
             rows.append({"style": style, "preset": preset, "density_per_m2": density + shift, "blind_sr": sr + shift,
                          "blind_sr_low": sr * 0.8, "blind_sr_high": min(1, sr * 1.2 + 0.02), "blocked_share": 0.1,
                          "clear_paths": 0.5})
@@ -73,7 +74,7 @@ def test_the_difficulty_plot_labels_do_not_overlap(tmp_path):
     boxes = []
     for ax in fig.axes:
         boxes += [t.get_window_extent(renderer) for t in ax.texts if t.get_text()]
-        boxes += [t.get_window_extent(renderer) for t in ax.get_yticklabels() if t.get_text() and "target" in t.get_text()]
+        boxes += [t.get_window_extent(renderer) for t in ax.get_yticklabels() if "target" in t.get_text()]
         if ax.get_legend() is not None:
             boxes.append(ax.get_legend().get_window_extent(renderer))
     assert len(boxes) >= 6 + 3 + 2

@@ -266,7 +266,8 @@ def test_summary_is_strict_json_and_the_episode_overshoot_is_explained(tmp_path,
     summary = json.loads((out / "summary.json").read_text(), parse_constant=refuse)
     assert summary["best_eval"]["return"] is None
     printed = capsys.readouterr().out
-    assert summary["counters"]["episodes"] > 3 and "(3 asked: training stops after the round that reaches them" in printed
+    assert summary["counters"]["episodes"] > 3
+    assert "(3 asked: training stops after the round that reaches them" in printed
 
 
 def test_resuming_a_finished_run_keeps_its_closing_comparison(tmp_path, monkeypatch, capsys):
