@@ -57,7 +57,10 @@ def run_on_ray(plan: list[Stage], args) -> list:
     import ray
 
     if not ray.is_initialized():
-        ray.init(address=args.address, include_dashboard=False, log_to_driver=True)
+        from .cli import ray_init_options
+
+        # Stage output is the grid's log, so the workers' lines reach it; Ray's own INFO lines do not.
+        ray.init(**{**ray_init_options(args.address), "log_to_driver": True})
     gpus = 1 if str(args.device).startswith("cuda") else 0
     check_resources(ray.cluster_resources(), args.cpus_per_stage, gpus, args.device)
     task = ray.remote(num_cpus=args.cpus_per_stage, num_gpus=gpus, max_retries=args.retries,

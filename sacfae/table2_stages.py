@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .checkpoint import CheckpointError, load_checkpoint
-from .cli import EXIT_INTERRUPTED, evaluate_main, train_main
+from .cli import EXIT_INTERRUPTED, EXIT_TERMINATED, evaluate_main, train_main
 
 __all__ = ["Stage", "StageError", "run_state", "run_stage", "git_commit", "provenance_path", "write_provenance",
            "PROVENANCE"]
@@ -137,7 +137,7 @@ def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> fl
         rc = exc.code if isinstance(exc.code, int) else 2
     seconds = time.perf_counter() - t0
     write_provenance(stage.folder, command, argv, seconds, rc)
-    if rc and not (stage.kind == "train" and rc == EXIT_INTERRUPTED):
+    if rc and not (stage.kind == "train" and rc in (EXIT_INTERRUPTED, EXIT_TERMINATED)):
         raise StageError(f"{label} {command} {shlex.join(argv)} exited with {rc}")
     print(f"{label} {stage.kind} {stage.folder}: {seconds:.0f} s", flush=True)
     return seconds
