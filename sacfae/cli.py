@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import logging
 import os
 import sys
 from pathlib import Path
@@ -34,13 +33,16 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from .envs.config_tree import ConfigError  # noqa: E402
 from .envs.forest_config import PAPER_DENSITIES  # noqa: E402
 
+from .quiet import quiet_libraries, ray_init_options
+
 __all__ = ["DEFAULT_PRESET", "Parser", "train_main", "evaluate_main", "parse_train_args", "check_device",
            "quiet_libraries", "ray_init_options"]
 
 DEFAULT_PRESET = "laptop"
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
-METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT"}
+METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT",
+                "rae_deep": "SAC_RAE (deep variant)"}
 ENCODER_NAMES = tuple(METHOD_NAMES)
 """``--encoder`` choices; equal to ``sacfae.modules.ENCODERS`` (a test checks it), named here so
 that ``--help`` needs no torch."""
@@ -57,33 +59,6 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def quiet_libraries(verbose: bool = False) -> None:
-    """TorchRL's INFO records off, or with ``verbose`` on together with Warp's messages (the
-    envs initialise Warp quietly unless ``SACFAE_VERBOSE`` is set: no banner, no module-load
-    lines, no "no CUDA driver" warning on a CPU machine)."""
-    logging.getLogger("torchrl").setLevel(logging.INFO if verbose else logging.WARNING)
-    # TorchRL sets its logger's level from RL_LOGGING_LEVEL when it is imported, which the lazy
-    # imports above make later than this call: give it the same level.
-    os.environ["RL_LOGGING_LEVEL"] = "INFO" if verbose else os.environ.get("RL_LOGGING_LEVEL", "WARNING")
-    if not verbose:  # read when Ray is imported: no autoscaler lines, no colour codes in worker lines
-        os.environ.setdefault("RAY_SCHEDULER_EVENTS", "0")
-        os.environ.setdefault("RAY_COLOR_PREFIX", "0")
-    if verbose:
-        os.environ["SACFAE_VERBOSE"] = "1"
-        if "warp" in sys.modules:  # initialised already: show what comes from now on
-            warp = sys.modules["warp"]
-            warp.config.log_level = warp.LOG_INFO
-
-
-def ray_init_options(address: str | None = None) -> dict[str, Any]:
-    """The ``ray.init`` options of every sacfae command (the one place they are set): no
-    dashboard; Ray's INFO lines and the workers' output only with ``--verbose``
-    (``SACFAE_VERBOSE``, set by :func:`quiet_libraries`)."""
-    verbose = bool(os.environ.get("SACFAE_VERBOSE"))
-    return {"address": address, "include_dashboard": False, "log_to_driver": verbose,
-            "logging_level": logging.INFO if verbose else logging.WARNING}
 
 
 def check_device(device: str) -> str:

@@ -19,7 +19,7 @@ RoundStats`` as :class:`sacfae.collect.BatchCollector`, so the trainer does not 
   (and on the learner's own env, which the log reads).
 
 Ray is started by TorchRL's ``RayCollector`` (``ray.init(address=collect.ray_address)``: ``None``
-starts a local instance, with :func:`sacfae.cli.ray_init_options`: quiet unless ``--verbose``)
+starts a local instance, with :func:`sacfae.quiet.ray_init_options`: quiet unless ``--verbose``)
 unless the process has already started it.
 """
 
@@ -28,7 +28,7 @@ from __future__ import annotations
 import torch
 from torchrl.envs.utils import ExplorationType
 
-from .cli import ray_init_options
+from .quiet import ray_init_options
 from .collect import STORED_KEYS, RoundStats
 from .modules.compat import extend_ray_weight_sync_timeout
 

@@ -288,7 +288,9 @@ def main(argv=None) -> Path:
              and (args.dry_run or (st.folder / "metrics.json").is_file())]
     if not args.dry_run:  # rows other processes of the same grid evaluated (split --encoders, --only)
         evals += [f for f in sorted(args.output.glob("eval_*")) if f not in evals and (f / "metrics.json").is_file()]
-    compare = ["--compare", *map(str, evals), "--output", str(args.output)]
+    # The planner rows at 160×120 differ from the learned rows in their camera by design (same
+    # forests, starts and goals: tests/test_table2_export.py), which --compare would refuse.
+    compare = ["--compare", *map(str, evals), "--allow-mismatch", "--output", str(args.output)]
     print(f"sacfae-evaluate {shlex.join(compare)}")
     if not args.dry_run and evals:
         evaluate_main(compare)

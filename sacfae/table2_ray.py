@@ -57,7 +57,7 @@ def run_on_ray(plan: list[Stage], args) -> list:
     import ray
 
     if not ray.is_initialized():
-        from .cli import ray_init_options
+        from .quiet import ray_init_options
 
         # Stage output is the grid's log, so the workers' lines reach it; Ray's own INFO lines do not.
         ray.init(**{**ray_init_options(args.address), "log_to_driver": True})
