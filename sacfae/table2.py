@@ -57,7 +57,7 @@ from .config import PRESETS, ConfigError, make_config
 from .modules.factories import ENCODERS
 from .planners.policy import parse_latency
 from .table2_ray import run_on_ray
-from .table2_stages import Stage, StageError, run_stage, run_state  # noqa: F401  (run_state: public before)
+from .table2_stages import Stage, StageError, StageInterrupted, run_stage, run_state  # noqa: F401  (run_state: public before)
 from .tables import SCENES
 
 REFERENCES = ("goal", "ego", "fast")
@@ -256,6 +256,9 @@ def run_local(plan: list[Stage], args) -> None:
             run_stage(stage, label, args.episodes, args.device)
         except StageError as err:
             sys.exit(f"{err}; fix it and run the same command again")
+        except StageInterrupted as stop:
+            print(f"{stop}; run the same command again to continue", file=sys.stderr)
+            sys.exit(stop.code)
 
 
 def main(argv=None) -> Path:

@@ -28,7 +28,7 @@ from pathlib import Path
 from .checkpoint import CheckpointError, load_checkpoint
 from .cli import EXIT_INTERRUPTED, EXIT_TERMINATED, evaluate_main, train_main
 
-__all__ = ["Stage", "StageError", "run_state", "run_stage", "git_commit", "provenance_path", "write_provenance",
+__all__ = ["Stage", "StageError", "StageInterrupted", "run_state", "run_stage", "git_commit", "provenance_path", "write_provenance",
            "PROVENANCE"]
 
 PROVENANCE = "provenance"
@@ -55,6 +55,16 @@ class Stage:
 
 class StageError(RuntimeError):
     """A stage's command exited with an error (the Ray backend retries these)."""
+
+
+class StageInterrupted(RuntimeError):
+    """A training stopped by Ctrl-C or SIGTERM after its checkpoint: nothing after it may run (an
+    evaluation would score an unfinished run); the same command resumes it. ``code`` is its exit
+    status (130 / 143)."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
 
 
 def run_state(folder: Path, episodes: int | None = None) -> str:
@@ -113,8 +123,9 @@ def write_provenance(folder: Path, command: str, argv: list[str], seconds: float
 def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> float:
     """Run one stage unless its results exist (a finished training, an evaluation's
     ``metrics.json``); a training left unfinished resumes from its checkpoint. Returns the
-    seconds it took (0 when kept); raises :class:`StageError` when its command fails. A stage
-    that ran records its provenance (module docstring)."""
+    seconds it took (0 when kept); raises :class:`StageError` when its command fails and
+    :class:`StageInterrupted` when a training stopped on a signal. A stage that ran records its
+    provenance (module docstring)."""
     argv = stage.argv
     if stage.kind == "train":
         state = run_state(stage.folder, episodes)
@@ -137,7 +148,9 @@ def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> fl
         rc = exc.code if isinstance(exc.code, int) else 2
     seconds = time.perf_counter() - t0
     write_provenance(stage.folder, command, argv, seconds, rc)
-    if rc and not (stage.kind == "train" and rc in (EXIT_INTERRUPTED, EXIT_TERMINATED)):
+    if stage.kind == "train" and rc in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        raise StageInterrupted(f"{label} {stage.folder.name} stopped after its checkpoint", rc)
+    if rc:
         raise StageError(f"{label} {command} {shlex.join(argv)} exited with {rc}")
     print(f"{label} {stage.kind} {stage.folder}: {seconds:.0f} s", flush=True)
     return seconds

@@ -122,3 +122,18 @@ def test_no_import_cycle_between_the_grid_and_its_ray_backend():
     source = Path(recipe().__file__).with_name("table2_ray.py").read_text()
     imported = {n.module for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ImportFrom)}
     assert "table2" not in imported and "sacfae.table2" not in imported
+
+
+@pytest.mark.parametrize("code", [130, 143])
+def test_a_training_stopped_by_a_signal_stops_the_grid_before_its_evaluation(tmp_path, monkeypatch, capsys, code):
+    import sacfae.table2_stages as stages
+
+    ran = []
+    monkeypatch.setattr(stages, "train_main", lambda argv: ran.append("train") or code)
+    monkeypatch.setattr(stages, "evaluate_main", lambda argv: ran.append("eval") or 0)
+    argv = ["--preset", "smoke", "--encoders", "cnn", "--scenes", "simple", "--eval-episodes", "1",
+            "--no-baseline", "--output", str(tmp_path / "t2")]
+    with pytest.raises(SystemExit) as stop:
+        recipe().main(argv)
+    assert stop.value.code == code and ran == ["train"]  # the unfinished run is never scored
+    assert "run the same command again to continue" in capsys.readouterr().err
