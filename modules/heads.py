@@ -128,6 +128,12 @@ class ActorNet(nn.Module):
         # Kept as buffers so that .to(device) moves them and export can read them.
         self.register_buffer("action_low", action_low.detach().clone().float())
         self.register_buffer("action_high", action_high.detach().clone().float())
+        self.unit_bounds = bool((self.action_low == -1).all() and (self.action_high == 1).all())
+        """Bounds [−1, 1] in every dimension (TanhNormal then needs no affine map)."""
+
+    def bounds(self) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """(low, high) for :func:`tanh_normal_rsample`: (None, None) when :attr:`unit_bounds`."""
+        return (None, None) if self.unit_bounds else (self.action_low, self.action_high)
 
     def forward(
         self, latent: torch.Tensor, state: torch.Tensor
@@ -224,22 +230,23 @@ def _stacked(seq: nn.Sequential, prefix: str, params: Mapping[str, torch.Tensor]
     return x
 
 
-def tanh_normal_rsample(loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
+def tanh_normal_rsample(loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor | None = None,
+                        high: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """A reparameterised draw of the actor's distribution and its log-probability, in plain ops.
 
     The same maths as :class:`DeviceTanhNormal`'s ``rsample_and_log_prob`` (TorchRL's
     ``TanhNormal``, ``safe_tanh=True``): u = loc + scale · ε with ε ~ N(0, 1) drawn like
     ``Normal.rsample``; action = mid + half · safetanh(u); log p = Σ [log N(u; loc, scale) −
-    log|d tanh/du| − log half]. Scored on u itself, never on an inverted action. The affine
-    term is skipped when the bounds are [−1, 1], as TanhNormal does. Used by the fused update
+    log|d tanh/du| − log half]. Scored on u itself, never on an inverted action. ``low`` /
+    ``high`` None means [−1, 1] (no affine term, as TanhNormal does); the caller decides that
+    once (:attr:`ActorNet.unit_bounds`), so no call reads a value back from the device. Used by the fused update
     (``sacfae.loss``); ``tests/test_update_fused.py`` checks it against TanhNormal."""
     eps = torch.empty_like(loc).normal_()
     u = loc + eps * scale
     action = safetanh_noeps(u)
     log_prob = -((u - loc) ** 2) / (2 * scale**2) - scale.log() - _LOG_SQRT_2PI
     log_prob = log_prob - 2.0 * (_LOG2 - u - F.softplus(-2.0 * u))
-    if bool((low != -1.0).any() or (high != 1.0).any()):
+    if low is not None:
         half = (high - low) / 2
         action = (high + low) / 2 + half * action
         log_prob = log_prob - half.abs().log()

@@ -1,18 +1,31 @@
-"""Gradient updates per second of SAC_FAE with the paper's networks (Table 1) at batch 256.
+"""Gradient updates per second of exactly the trainer's update, for any preset, beside its variants
+and, optionally, beside the same update of another checkout (side by side, interleaved).
 
-One update = sample a batch from the on-device replay, SACFAELoss forward (encoder, target
-encoder, twin Q, actor, α, reconstruction), one backward of the summed loss, one Adam step and
-the target-updater step — what the trainer does 200 times per finished episode.
+One update = ``replay.sample()`` from the on-device replay, the loss forward (encoder, target
+encoder, twin Q, actor, α, reconstruction), one backward of the summed loss, one Adam step and the
+target-updater step: what ``sacfae.trainer.Trainer.update`` runs ``optim.updates_per_episode``
+times per finished episode, built by the same builders from the preset's config (networks, batch,
+replay capacity, ``train.threads``) and an env of the preset (for its specs). The replay holds
+random transitions of the env's shapes (the cost of an update does not depend on the values).
 
-Variants (``sacfae.trainer.make_update_step``, exactly what the trainer runs): ``eager``,
-``compile`` (``torch.compile`` of the loss computation; backward and step stay eager,
-NOTES_LIBRARIES), ``cudagraph`` (the whole step replayed as one CUDA graph, capturable Adam; CUDA
-only) and ``compile+cudagraph``; each in fp32 and under bf16 autocast. A variant that fails is
-reported and skipped. CPU by default with a small batch and few repeats; on a GPU::
+Variants: ``fused`` (the trainer's default: ``SACFAELoss.fused_forward``), ``reference`` (the same
+maths through stock TorchRL ``SACLoss``, ``SACFAELoss.reference_forward``), ``compile``
+(``torch.compile`` of the fused loss; backward and step stay eager), ``cudagraph`` (the whole step
+as one CUDA graph, CUDA only) and ``compile+cudagraph``; each in fp32 and under bf16 autocast. A
+variant that fails is reported and skipped.
 
-    python recipes/bench_update.py --device cuda --batch-size 256 --repeats 200 --variants all
+``--baseline-python PY``: also measure the trainer's update of the checkout that ``PY``'s sacfae
+comes from (e.g. a venv over a git worktree of an older commit: ``git worktree add /tmp/base
+1ca1fdb``, a venv with ``pip install --no-deps -e /tmp/base``). Each measurement runs in its own
+process; the rounds alternate baseline and current (``--rounds``), so both see the same machine
+load, and the summary gives the median ratio. Times are CPU time of the process (``--clock
+process``, default on CPU: robust on a shared machine) or wall time (``--clock wall``)::
 
-Prints one line per variant and a JSON summary.
+    python recipes/bench_update.py --preset laptop --variants fused,reference
+    python recipes/bench_update.py --preset laptop --baseline-python /tmp/base-venv/bin/python --rounds 5
+    python recipes/bench_update.py --preset paper --device cuda --batch-size 256 --repeats 200 --variants all
+
+Prints one line per measurement and a JSON summary (``--json FILE`` writes it too).
 """
 
 from __future__ import annotations
@@ -23,26 +36,25 @@ import os
 # oversubscribed machine (measured); passive waiting costs nothing when the cores are free.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-import argparse
-import json
-import time
-import traceback
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import traceback  # noqa: E402
 
-import torch  # noqa: E402
-from tensordict import TensorDict
-
-from sacfae.config import ENCODERS, make_config
-from sacfae.builders import (EnvSpecs, build_agent, build_loss, build_optimizer, build_replay,
-                             build_target_updater)
-from sacfae.trainer import make_update_step
-
-# Cheapest to set up first: a time limit that cuts the run short still reports the main ones.
-VARIANTS = tuple(f"{mode}-{dtype}" for mode in ("eager", "cudagraph", "compile", "compile+cudagraph")
-                 for dtype in ("fp32", "bf16"))
+MODES = ("fused", "reference", "compile", "cudagraph", "compile+cudagraph")
+VARIANTS = tuple(f"{mode}-{dtype}" for mode in MODES for dtype in ("fp32", "bf16"))
+BASELINE = "trainer"
+"""The variant a ``--baseline-python`` checkout runs: its trainer's own update, whatever it is."""
 
 
-def fake_transitions(n: int, specs: EnvSpecs, device) -> TensorDict:
+def fake_transitions(n: int, specs, device):
     """Random transitions with the env's shapes (the update's cost does not depend on values)."""
+    import torch
+    from tensordict import TensorDict
+
     def depth():
         return torch.rand(n, *specs.depth_shape, device=device)
 
@@ -58,23 +70,41 @@ def fake_transitions(n: int, specs: EnvSpecs, device) -> TensorDict:
     }, [n], device=device)
 
 
-def bench(variant: str, encoder: str, device: torch.device, batch_size: int, repeats: int,
-          warmup: int) -> float:
-    mode, dtype = variant.rsplit("-", 1)
+def measure(preset: str, variant: str, device: str, batch_size: int | None, repeats: int, warmup: int,
+            clock: str, overrides: dict) -> dict:
+    """Updates/s of one variant. Uses only builders every sacfae version since 0.2 has, so that a
+    baseline checkout runs the same function (``variant="trainer"``: its trainer's update)."""
+    import torch
+
+    from sacfae.builders import (build_agent, build_env, build_loss, build_optimizer, build_replay,
+                                 build_target_updater, env_specs)
+    from sacfae.config import make_config
+    from sacfae.trainer import make_update_step
+
+    mode, _, dtype = variant.partition("-")
     cudagraphs = "cudagraph" in mode
-    cfg = make_config("paper", {"model.encoder": encoder, "optim.batch_size": batch_size,
-                                "replay.capacity": max(4 * batch_size, 1024),
-                                "train.cudagraphs": cudagraphs})
-    specs = EnvSpecs((4, 120, 160), 9, (-1.0,) * 4, (1.0,) * 4)
+    settings = dict(overrides)
+    if batch_size:
+        settings["optim.batch_size"] = batch_size
+    if cudagraphs:
+        settings["train.cudagraphs"] = True
+    cfg = make_config(preset, settings)
+    if cfg.train.threads:
+        torch.set_num_threads(cfg.train.threads)
+    dev = torch.device(device)
     torch.manual_seed(0)
-    loss = build_loss(cfg, build_agent(cfg, specs, device))
+    env = build_env(cfg, dev, num_envs=1)
+    specs = env_specs(env, cfg.model.normalize_state)
+    loss = build_loss(cfg, build_agent(cfg, specs, dev))
+    if mode == "reference":
+        loss.fused = False  # SACFAELoss.forward then takes the stock-SACLoss path
     updater = build_target_updater(cfg, loss)
     optimizer = build_optimizer(cfg, loss)
-    replay = build_replay(cfg, device)
-    for _ in range(4):
-        replay.extend(fake_transitions(cfg.replay.capacity // 4, specs, device))
-    step = make_update_step(loss, optimizer, compile=mode.startswith("compile"),
-                            cudagraphs=cudagraphs, autocast="bf16" if dtype == "bf16" else "none")
+    replay = build_replay(cfg, dev)
+    fill = min(cfg.replay.capacity, max(4 * cfg.optim.batch_size, 4096))
+    replay.extend(fake_transitions(fill, specs, dev))
+    step = make_update_step(loss, optimizer, compile=mode.startswith("compile"), cudagraphs=cudagraphs,
+                            autocast="bf16" if dtype == "bf16" else "none")
     loss.train()
 
     def update():
@@ -83,61 +113,128 @@ def bench(variant: str, encoder: str, device: torch.device, batch_size: int, rep
 
     for _ in range(warmup):
         update()
-    if device.type == "cuda":
+    tick = time.process_time if clock == "process" else time.perf_counter
+    if dev.type == "cuda":
         torch.cuda.synchronize()
-    start = time.perf_counter()
+    start = tick()
     for _ in range(repeats):
         update()
-    if device.type == "cuda":
+    if dev.type == "cuda":
         torch.cuda.synchronize()
-    return repeats / (time.perf_counter() - start)
+    rate = repeats / (tick() - start)
+    return {"variant": variant, "updates_per_s": rate, "batch_size": cfg.optim.batch_size,
+            "samples_per_s": rate * cfg.optim.batch_size, "threads": torch.get_num_threads(),
+            "depth_shape": list(specs.depth_shape), "clock": clock}
+
+
+def _worker(args) -> None:
+    """One measurement in this process; prints its JSON (what the parent reads)."""
+    try:
+        result = measure(args.preset, args.worker, args.device, args.batch_size, args.repeats, args.warmup,
+                         args.clock, dict(s.split("=", 1) for s in args.set))
+    except Exception as err:  # the parent reports it
+        result = {"variant": args.worker, "error": f"{type(err).__name__}: {str(err)[:300]}"}
+        if args.traceback:
+            traceback.print_exc()
+    print("RESULT " + json.dumps(result), flush=True)
+
+
+def _run(python: str, variant: str, args) -> dict:
+    argv = [python, os.path.abspath(__file__), "--worker", variant, "--preset", args.preset, "--device", args.device,
+            "--repeats", str(args.repeats), "--warmup", str(args.warmup), "--clock", args.clock]
+    if args.batch_size:
+        argv += ["--batch-size", str(args.batch_size)]
+    for s in args.set:
+        argv += ["--set", s]
+    if args.traceback:
+        argv.append("--traceback")
+    # Run from a neutral folder so that ``python``'s own sacfae is imported, not this checkout's.
+    out = subprocess.run(argv, capture_output=True, text=True, cwd="/", env={**os.environ, "PYTHONPATH": ""})
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    if not lines:
+        return {"variant": variant, "error": f"exit {out.returncode}: {out.stderr.strip()[-300:]}"}
+    return json.loads(lines[-1][len("RESULT "):])
 
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--preset", default="laptop", help="training preset whose update is measured (default laptop)")
     parser.add_argument("--device", default="cpu", help="cpu or cuda[:i] (default cpu)")
-    parser.add_argument("--encoder", default="fae", choices=ENCODERS)
-    parser.add_argument("--batch-size", type=int, default=None,
-                        help="default 256 on CUDA, 32 on CPU")
-    parser.add_argument("--repeats", type=int, default=None, help="default 100 on CUDA, 5 on CPU")
-    parser.add_argument("--warmup", type=int, default=None,
-                        help="default 20 on CUDA (>= the CUDA graph's 5 warm-up calls), 2 on CPU")
-    parser.add_argument("--variants", default="eager-fp32,eager-bf16",
+    parser.add_argument("--batch-size", type=int, default=None, help="default: the preset's")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override (repeatable), e.g. model.encoder=rae")
+    parser.add_argument("--repeats", type=int, default=None, help="timed updates per measurement (CPU 200, CUDA 200)")
+    parser.add_argument("--warmup", type=int, default=None, help="untimed updates first (CPU 20, CUDA 20: "
+                        ">= the CUDA graph's 5 warm-up calls)")
+    parser.add_argument("--variants", default="fused-fp32,reference-fp32",
                         help=f"comma-separated subset of {','.join(VARIANTS)}, or 'all'")
+    parser.add_argument("--baseline-python", default=None,
+                        help="interpreter of another checkout: its trainer's update is measured beside")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds of every measurement (default 3)")
+    parser.add_argument("--clock", choices=("process", "wall"), default=None,
+                        help="process CPU time (CPU default) or wall time (CUDA default)")
+    parser.add_argument("--json", default=None, help="also write the summary to this file")
     parser.add_argument("--traceback", action="store_true", help="print the traceback of a variant that fails")
+    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    device = torch.device(args.device)
-    cuda = device.type == "cuda"
-    batch = args.batch_size or (256 if cuda else 32)
-    repeats = args.repeats or (100 if cuda else 5)
-    warmup = args.warmup or (20 if cuda else 2)
-    variants = VARIANTS if args.variants == "all" else tuple(args.variants.split(","))
+    cuda = args.device.startswith("cuda")
+    args.repeats = args.repeats or 200
+    args.warmup = args.warmup or 20
+    args.clock = args.clock or ("wall" if cuda else "process")
+    if args.worker:
+        return _worker(args)
+    variants = VARIANTS if args.variants == "all" else tuple(v for v in args.variants.split(",") if v)
     for v in variants:
         if v not in VARIANTS:
             parser.error(f"unknown variant {v!r}; accepted: {', '.join(VARIANTS)}, all")
-    if cuda:
-        torch.backends.cuda.matmul.allow_tf32 = True
-        torch.backends.cudnn.allow_tf32 = True
-        torch.backends.cudnn.benchmark = True
-    results = {}
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    runs = [(sys.executable, v) for v in variants if not ("cudagraph" in v and not cuda)]
     for v in variants:
         if "cudagraph" in v and not cuda:
-            print(f"{v:22s} skipped: CUDA graphs need --device cuda", flush=True)
-            continue
-        try:
-            rate = bench(v, args.encoder, device, batch, repeats, warmup)
-        except Exception as err:  # report and go on: one broken variant must not hide the rest
-            print(f"{v:22s} FAILED: {type(err).__name__}: {str(err)[:300]}", flush=True)
-            if args.traceback:
-                traceback.print_exc()
-            results[v] = None
-            continue
-        results[v] = rate
-        print(f"{v:22s} {args.encoder} batch {batch:4d} on {device}: {rate:8.2f} updates/s",
-              flush=True)
-    summary = {"device": str(device), "encoder": args.encoder, "batch_size": batch,
-               "repeats": repeats, "updates_per_s": results}
-    print(json.dumps(summary))
+            print(f"{v:24s} skipped: CUDA graphs need --device cuda", flush=True)
+    if args.baseline_python:
+        runs.insert(0, (args.baseline_python, BASELINE))
+    results: dict[str, list[dict]] = {}
+    for r in range(args.rounds):
+        for python, variant in runs:
+            name = f"baseline-{variant}" if python == args.baseline_python else variant
+            res = _run(python, variant, args)
+            results.setdefault(name, []).append(res)
+            if "error" in res:
+                print(f"round {r + 1} {name:24s} FAILED: {res['error']}", flush=True)
+            else:
+                print(f"round {r + 1} {name:24s} {args.preset} batch {res['batch_size']:4d} on {args.device} "
+                      f"({res['threads']} thread(s), {res['clock']} time): {res['updates_per_s']:8.2f} updates/s, "
+                      f"{res['samples_per_s']:9.1f} samples/s", flush=True)
+    summary = {"preset": args.preset, "device": args.device, "repeats": args.repeats, "rounds": args.rounds,
+               "clock": args.clock, "overrides": args.set, "measurements": results, "median": {}}
+    for name, rs in results.items():
+        ok = [x for x in rs if "error" not in x]
+        if ok:
+            summary["median"][name] = {"updates_per_s": statistics.median(x["updates_per_s"] for x in ok),
+                                       "samples_per_s": statistics.median(x["samples_per_s"] for x in ok),
+                                       "batch_size": ok[0]["batch_size"]}
+    base = f"baseline-{BASELINE}"
+    if base in summary["median"]:
+        # Per round: current samples/s over the baseline's of the same round, then the median.
+        ratios = {}
+        for name, rs in results.items():
+            if name == base:
+                continue
+            per_round = [x["samples_per_s"] / b["samples_per_s"] for x, b in zip(rs, results[base])
+                         if "error" not in x and "error" not in b]
+            if per_round:
+                ratios[name] = {"median": statistics.median(per_round), "per_round": per_round}
+        summary["samples_per_s_vs_baseline"] = ratios
+        for name, ratio in ratios.items():
+            print(f"{name:24s} samples/s = {ratio['median']:.2f}x the baseline's (median of "
+                  f"{len(ratio['per_round'])} rounds: {', '.join(f'{x:.2f}' for x in ratio['per_round'])})")
+    text = json.dumps(summary)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(summary, f, indent=2)
     return summary
 
 

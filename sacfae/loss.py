@@ -190,7 +190,7 @@ class SACFAELoss(nn.Module):
         frozen = {k: v.detach() for k, v in live.items()}
         log_alpha = self.sac.log_alpha
         alpha = log_alpha.detach().exp()
-        low, high = actor.action_low, actor.action_high
+        low, high = actor.bounds()
         latent = encoder(depth)
         with torch.no_grad():
             next_latent = encoder(next_depth)

@@ -1,9 +1,12 @@
-"""An update holds no host-to-device copy, so that a CUDA graph can capture it.
+"""An update holds no host-to-device copy and no device-to-host read, so that a CUDA graph can
+capture it.
 
 On an H100 the eager update failed CUDA-graph capture with "Cannot copy between CPU and CUDA
 tensors during CUDA graph capture": TorchRL's TanhNormal made its number bounds into tensors from
 host memory in every actor call. On CPU the same mistake shows as ``aten.lift_fresh`` (a tensor
-made from host data) inside the step; this test records every op of one update and fails on one.
+made from host data) inside the step, and a value read back to the host (a sync, which a graph
+cannot hold either) as ``aten._local_scalar_dense``; this test records every op of one update and
+fails on either.
 """
 
 import traceback
@@ -21,20 +24,21 @@ from sacfae.modules.heads import DeviceTanhNormal
 
 
 class HostTensors(TorchDispatchMode):
-    """Records where tensors are made from host data (``aten.lift_fresh``)."""
+    """Records where tensors are made from host data (``aten.lift_fresh``) or read back to the
+    host (``aten._local_scalar_dense``: ``bool(t)``, ``t.item()``)."""
 
     def __init__(self):
         super().__init__()
         self.sites = []
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        if func is torch.ops.aten.lift_fresh.default:
+        if func in (torch.ops.aten.lift_fresh.default, torch.ops.aten._local_scalar_dense.default):
             frames = [f for f in traceback.extract_stack()[:-1] if "_python_dispatch" not in f.filename]
             self.sites.append(" <- ".join(f"{f.filename}:{f.lineno}" for f in frames[-3:][::-1]))
         return func(*args, **(kwargs or {}))
 
 
-def test_an_update_makes_no_tensor_from_host_data():
+def test_an_update_makes_no_tensor_from_host_data_and_reads_nothing_back():
     torch.manual_seed(0)
     cfg = make_config("smoke")
     env = build_env(cfg, "cpu")

@@ -142,7 +142,8 @@ def test_closed_form_tanh_normal_is_torchrl_tanh_normal(bounds):
     loc = (torch.randn(64, ACTION_DIM, generator=g) * 3).requires_grad_(True)  # saturating tanh too
     scale = (torch.rand(64, ACTION_DIM, generator=g) + 0.05).requires_grad_(True)
     torch.manual_seed(11)
-    action, log_prob = tanh_normal_rsample(loc, scale, low, high)
+    unit = bool((low == -1).all() and (high == 1).all())
+    action, log_prob = tanh_normal_rsample(loc, scale, *((None, None) if unit else (low, high)))
     torch.manual_seed(11)
     dist = DeviceTanhNormal(loc, scale, low=low.clone(), high=high.clone())
     ref_action, ref_log_prob = dist.rsample_and_log_prob()
