@@ -149,7 +149,7 @@ def _run(python: str, variant: str, args) -> dict:
     if args.traceback:
         argv.append("--traceback")
     # Run from a neutral folder so that ``python``'s own sacfae is imported, not this checkout's.
-    out = subprocess.run(argv, capture_output=True, text=True, cwd="/", env={**os.environ, "PYTHONPATH": ""})
+    out = subprocess.run(argv, capture_output=True, text=True, cwd="/")
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
     if not lines:
         return {"variant": variant, "error": f"exit {out.returncode}: {out.stderr.strip()[-300:]}"}
