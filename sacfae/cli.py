@@ -46,7 +46,7 @@ METHOD_NAMES = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SA
 ENCODER_NAMES = tuple(METHOD_NAMES)
 """``--encoder`` choices; equal to ``sacfae.modules.ENCODERS`` (a test checks it), named here so
 that ``--help`` needs no torch."""
-PRESET_NAMES = ("paper", "laptop", "quick", "smoke")
+PRESET_NAMES = ("paper", "laptop", "laptop-card", "quick", "smoke")
 """``--preset`` choices; equal to ``sacfae.config.PRESETS`` (a test checks it), for the same reason."""
 SCENE_NAMES = tuple(PAPER_DENSITIES)
 EVAL_NUM_ENVS = 10

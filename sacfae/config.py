@@ -21,6 +21,10 @@ Presets (:data:`PRESETS`):
     ``laptop``  the default of ``sacfae-train``: the paper's algorithm at a scale a 2-core CPU
                 trains in the ``medium`` forest (its levers and their measured effects are in
                 BENCHMARKS.md).
+    ``laptop-card`` the ``laptop`` preset with the design card's schedule: a replay of about 50
+                episodes (5,000 transitions: 50 × the ~100-step mean episode of laptop runs) and
+                200 updates per finished episode, instead of 25,600 transitions (~250 episodes) and
+                100 updates.
     ``quick``   an empty field, an 8 m goal the drone starts facing: the goal-seeking half of the
                 task in minutes (32x24 depth, MLPs of 2 x 256, batch 32, 4 envs).
     ``smoke``   seconds: for tests of the plumbing, not for learning.
@@ -335,40 +339,51 @@ class Config:
 
 _SMALL_IMAGE = {"env.camera.width": 32, "env.camera.height": 24}
 
+_LAPTOP: dict[str, Any] = {
+    # The paper's algorithm (SAC_FAE, actor cut from the encoder, reconstruction loss, replay of
+    # 25,600 transitions, updates per finished episode) at a scale 2 CPU cores train in the
+    # medium forest; BENCHMARKS.md gives each lever's measured effect.
+    "env.forest.density": "medium",
+    "env.camera.width": 32,
+    "env.camera.height": 24,
+    "env.task.regenerate_forest_on_reset": True,
+    "env.task.initial_yaw": "goal",
+    "collect.num_envs": 8,
+    "collect.episodes_per_round": 4,
+    "model.feature_dim": 64,
+    "model.hidden": 256,
+    "model.mlp_depth": 2,
+    "model.measurement_dim": 64,
+    "model.normalize_state": True,
+    "model.goal_direction": True,
+    "optim.batch_size": 32,
+    "optim.updates_per_episode": 100,
+    "optim.max_updates_per_round": 800,
+    "optim.init_random_steps": 2000,
+    "curriculum.start_fraction": 0.0,
+    "curriculum.start_goal_radius": 6.0,
+    "curriculum.episodes": 250,
+    "train.episodes": 800,
+    "train.eval_every": 50,
+    # 64 validation episodes per evaluation: with 16, the kept policy was chosen on noise
+    # (seed 1: 0.62 on 16 episodes, 0.35 on the 100 held-out ones; BENCHMARKS.md).
+    "train.eval_episodes": 64,
+    "train.final_episodes": 100,
+    "train.checkpoint_every": 50,
+    "train.threads": 1,
+}
+
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "laptop": {
-        # The paper's algorithm (SAC_FAE, actor cut from the encoder, reconstruction loss, replay of
-        # 25,600 transitions, updates per finished episode) at a scale 2 CPU cores train in the
-        # medium forest; BENCHMARKS.md gives each lever's measured effect.
-        "env.forest.density": "medium",
-        "env.camera.width": 32,
-        "env.camera.height": 24,
-        "env.task.regenerate_forest_on_reset": True,
-        "env.task.initial_yaw": "goal",
-        "collect.num_envs": 8,
-        "collect.episodes_per_round": 4,
-        "model.feature_dim": 64,
-        "model.hidden": 256,
-        "model.mlp_depth": 2,
-        "model.measurement_dim": 64,
-        "model.normalize_state": True,
-        "model.goal_direction": True,
-        "optim.batch_size": 32,
-        "optim.updates_per_episode": 100,
-        "optim.max_updates_per_round": 800,
-        "optim.init_random_steps": 2000,
-        "curriculum.start_fraction": 0.0,
-        "curriculum.start_goal_radius": 6.0,
-        "curriculum.episodes": 250,
-        "train.episodes": 800,
-        "train.eval_every": 50,
-        # 64 validation episodes per evaluation: with 16, the kept policy was chosen on noise
-        # (seed 1: 0.62 on 16 episodes, 0.35 on the 100 held-out ones; BENCHMARKS.md).
-        "train.eval_episodes": 64,
-        "train.final_episodes": 100,
-        "train.checkpoint_every": 50,
-        "train.threads": 1,
+    "laptop": _LAPTOP,
+    # The user's design card: "a replay buffer sized to about 50 episodes is sampled 200 updates per
+    # episode". 50 episodes become a capacity through the mean episode length of laptop runs,
+    # ~100 steps (progress.csv's train/length once the curriculum is done): 50 × 100 = 5,000.
+    "laptop-card": {
+        **_LAPTOP,
+        "replay.capacity": 5_000,
+        "optim.updates_per_episode": 200,
+        "optim.max_updates_per_round": 1_600,
     },
     "quick": {
         **_SMALL_IMAGE,

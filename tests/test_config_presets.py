@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from sacfae.config import (PRESETS, Config, ConfigError, accepted_keys, load_config, make_config,
+from sacfae.config import (PRESETS, Config, ConfigError, accepted_keys, config_to_dict, load_config, make_config,
                            save_config)
 
 
@@ -70,7 +70,7 @@ def test_bad_values_rejected(key, value, match):
 
 
 def test_unknown_preset():
-    with pytest.raises(ConfigError, match="accepted: paper, laptop, quick, smoke"):
+    with pytest.raises(ConfigError, match="accepted: paper, laptop, laptop-card, quick, smoke"):
         make_config("fast")
 
 
@@ -125,3 +125,14 @@ def test_every_config_validator_raises_config_error():
                     plain += [f"{path.name}:{n.lineno}" for n in ast.walk(fn) if isinstance(n, ast.Raise)
                               and isinstance(n.exc, ast.Call) and getattr(n.exc.func, "id", "") == "ValueError"]
     assert not plain, f"config validators raising a plain ValueError: {plain}"
+
+
+def test_the_card_schedule_preset_is_the_laptop_preset_with_its_replay_and_updates():
+    laptop, card = config_to_dict(make_config("laptop")), config_to_dict(make_config("laptop-card"))
+    differ = {f"{section}.{key}" for section in laptop if isinstance(laptop[section], dict)
+              for key in laptop[section] if laptop[section][key] != card[section][key]}
+    assert differ == {"replay.capacity", "optim.updates_per_episode", "optim.max_updates_per_round"}
+    cfg = make_config("laptop-card")
+    assert cfg.replay.capacity == 5_000 and cfg.optim.updates_per_episode == 200
+    # a whole round of finished episodes gets its 200 updates each (4 per round)
+    assert cfg.optim.max_updates_per_round >= cfg.collect.episodes_per_round * cfg.optim.updates_per_episode
