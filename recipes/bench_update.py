@@ -136,7 +136,23 @@ def _worker(args) -> None:
         result = {"variant": args.worker, "error": f"{type(err).__name__}: {str(err)[:300]}"}
         if args.traceback:
             traceback.print_exc()
+    result.update(_checkout())
     print("RESULT " + json.dumps(result), flush=True)
+
+
+def _checkout() -> dict:
+    """The sacfae checkout this process measured, and its git commit (if it is a git checkout)."""
+    import sacfae
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(sacfae.__file__)))
+    try:
+        commit = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=10).stdout.strip() or None
+        dirty = bool(subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True, timeout=10).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = None, None
+    return {"checkout": root, "commit": commit, "dirty": dirty}
 
 
 def _run(python: str, variant: str, args) -> dict:
