@@ -141,7 +141,7 @@ def _worker(args) -> None:
 
 
 def _checkout() -> dict:
-    """The sacfae checkout this process measured, and its git commit (if it is a git checkout)."""
+    """The git commit of the sacfae checkout this process measured (None outside a git checkout)."""
     import sacfae
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(sacfae.__file__)))
@@ -152,7 +152,7 @@ def _checkout() -> dict:
                                     capture_output=True, text=True, timeout=10).stdout.strip())
     except (OSError, subprocess.SubprocessError):
         commit, dirty = None, None
-    return {"checkout": root, "commit": commit, "dirty": dirty}
+    return {"commit": commit, "dirty": dirty}
 
 
 def _run(python: str, variant: str, args) -> dict:
