@@ -2,7 +2,7 @@
 comparison.md with 95 % intervals, table2_sr.png, fig6_training_return.png, claims.md/json).
 
     python recipes/export_table2.py --grid runs/table2 --output results/table2
-    python recipes/export_table2.py --grid /work/grid/table2_laptop --output results/table2_laptop
+    python recipes/export_table2.py --grid runs/table2_laptop --output results/table2_laptop
 
 Reads only; safe to run while the grid's trainings go on (it exports the rows evaluated so far).
 What each file holds: :mod:`sacfae.table2_export`; the statistics: :mod:`sacfae.table2_stats`.
