@@ -59,6 +59,16 @@ def batch(b=12):
     }, [b])
 
 
+def assert_same_losses(forward, reference, seed):
+    """``forward`` and ``reference`` give the same loss terms from the same RNG state."""
+    torch.manual_seed(seed)
+    out = forward(batch())
+    torch.manual_seed(seed)
+    ref = reference(batch())
+    for key in LOSS_KEYS:
+        torch.testing.assert_close(out[key], ref[key])
+
+
 def losses_and_grads(loss, forward, data):
     """One call from the same state and the same RNG: the loss terms and every gradient."""
     state = copy.deepcopy(loss.state_dict())
@@ -106,12 +116,7 @@ def test_fused_update_keeps_the_batchnorm_statistics_of_the_reference():
 
 def test_forward_is_the_fused_path_and_each_term_keeps_its_routing():
     loss = build("fae")
-    torch.manual_seed(3)
-    out = loss(batch())
-    torch.manual_seed(3)
-    fused = loss.fused_forward(batch())
-    for key in LOSS_KEYS:
-        torch.testing.assert_close(out[key], fused[key])
+    assert_same_losses(loss, loss.fused_forward, 3)
     # The actor loss alone reaches the actor only (not the encoder, not the Q heads).
     loss.zero_grad(set_to_none=True)
     loss(batch())["loss_actor"].backward()
@@ -173,9 +178,4 @@ def test_foreign_heads_fall_back_to_stock_sacloss():
     critic = ValueOperator(Cat(), in_keys=["latent", "state", "action"])
     foreign = SACFAELoss(encoder, actor, critic, None, action_spec=spec)
     assert not foreign.fused
-    torch.manual_seed(5)
-    out = foreign(batch())
-    torch.manual_seed(5)
-    ref = foreign.reference_forward(batch())
-    for key in LOSS_KEYS:
-        torch.testing.assert_close(out[key], ref[key])
+    assert_same_losses(foreign, foreign.reference_forward, 5)
