@@ -34,6 +34,7 @@ from .envs.config_tree import ConfigError  # noqa: E402
 from .envs.forest_config import PAPER_DENSITIES  # noqa: E402
 
 from .quiet import quiet_libraries, ray_init_options
+from .run_folder import check_outside_runs, check_output_path  # standard library only: --help stays fast
 
 __all__ = ["DEFAULT_PRESET", "Parser", "train_main", "evaluate_main", "parse_train_args", "check_device",
            "quiet_libraries", "ray_init_options"]
@@ -208,17 +209,6 @@ def check_image_size(cfg) -> None:
                           f"model.encoder={cfg.model.encoder!r}: {err}") from None
 
 
-def check_output_path(path: Path, flag: str = "--output") -> None:
-    """``ValueError`` if ``path`` can never be a folder: it, or a folder above it, is a file."""
-    path = Path(path)
-    for p in (path, *path.parents):
-        if p.exists():
-            if not p.is_dir():
-                where = "is a file" if p == path else f"lies under {p}, which is a file"
-                raise ValueError(f"{flag} {path} {where}; give a folder")
-            return
-
-
 def check_ray_installed(option: str) -> None:
     """``option`` (a Ray backend) needs Ray importable: say so before anything is written."""
     import importlib.util
@@ -312,8 +302,9 @@ def build_evaluate_parser() -> argparse.ArgumentParser:
     parser.add_argument("--output", type=Path, default=None,
                         help="output folder (default: <checkpoint>_eval_seed<S> beside it, or runs/eval_<policy>_seed<S>)")
     parser.add_argument("--overwrite", action="store_true", help="replace the evaluation files already in --output")
-    parser.add_argument("--allow-mismatch", action="store_true",
-                        help="--compare rows flown with unlike seeds, episode counts or envs (refused otherwise)")
+    parser.add_argument("--allow-mismatch", nargs="?", const="*", default=None, metavar="KEYS",
+                        help="--compare rows flown with unlike seeds, episode counts or envs (refused otherwise); "
+                             "with a comma list of dotted keys (env.camera.width,...), only those may differ")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:<index>")
     parser.add_argument("--num-envs", type=int, default=None,
                         help=f"parallel envs per wave (default min({EVAL_NUM_ENVS}, episodes)); keep it equal "
@@ -479,9 +470,10 @@ COMPARED_SETTINGS = ("seed", "episodes", "num_envs", "device")
 """What fixes the episode set besides the env config (module docstring of ``sacfae.evaluation``)."""
 
 
-def _compare(parser, folders: Sequence[Path], output: Path | None, allow_mismatch: bool = False) -> int:
+def _compare(parser, folders: Sequence[Path], output: Path | None, allow_mismatch: str | None = None) -> int:
     """Table 2 with the rows of earlier evaluations; refused when they flew unlike episode sets or
-    envs (image size, goal, dynamics, ...) unless ``allow_mismatch`` (then a one-line warning)."""
+    envs (image size, goal, dynamics, ...) unless ``allow_mismatch`` allows it (``"*"``: any
+    difference; a comma list of dotted keys: only those), then with a one-line warning."""
     from .report import read_metrics
     from .tables import format_table2
 
@@ -500,13 +492,17 @@ def _compare(parser, folders: Sequence[Path], output: Path | None, allow_mismatc
     if output is not None:
         try:
             check_output_path(output)
+            check_outside_runs(output)
         except ValueError as exc:
             parser.error(str(exc))
     keys = sorted({k for v in settings.values() for k in v})
     differ = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True) for v in settings.values()}) > 1]
     if differ:
         shown = ", ".join(differ[:6]) + (f", ... ({len(differ)} in all)" if len(differ) > 6 else "")
-        if not allow_mismatch:
+        allowed = set() if allow_mismatch is None else None if allow_mismatch == "*" else \
+            {k.strip() for k in allow_mismatch.split(",") if k.strip()}
+        if allowed is not None and not set(differ) <= allowed:
+            shown = ", ".join(k for k in differ if k not in allowed)
             parser.error(f"--compare: these evaluations flew unlike episode sets or envs ({shown}); evaluate "
                          "alike (a controller with --env-from RUN) or pass --allow-mismatch")
     text = format_table2(rows)

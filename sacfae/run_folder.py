@@ -66,19 +66,35 @@ def _lock_holder(path: Path) -> str | None:
         os.close(fd)
 
 
+def check_output_path(path: str | os.PathLike, flag: str = "--output") -> None:
+    """``RunFolderError`` if ``path`` can never be a folder: it, or a folder above it, is a file."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                where = "is a file" if p == path else f"lies under {p}, which is a file"
+                raise RunFolderError(f"{flag} {path} {where}; give a folder")
+            return
+
+
+def check_outside_runs(path: str | os.PathLike, flag: str = "--output") -> None:
+    """``RunFolderError`` if ``path`` is a training run's folder or lies inside one (only the run
+    writes there, so that it stays resumable)."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.is_dir() and is_run_folder(p):
+            where = "is" if p == path else f"lies inside {p}, which is"
+            raise RunFolderError(f"{flag} {path} {where} a training run's folder; only the run writes there (so "
+                                 "it stays resumable): choose another folder")
+
+
 def check_output_folder(path: str | os.PathLike, own: tuple[str, ...], flag: str = "--output") -> None:
     """``RunFolderError`` (nothing written) unless ``path`` may take a command's files, whose
     names match the glob patterns ``own``: a new or empty folder, or one holding only such files;
     never a training run's folder or a folder inside one, never one under a file."""
     path = Path(path)
-    for p in (path, *path.parents):
-        if p.exists() and not p.is_dir():
-            where = "is a file" if p == path else f"lies under {p}, which is a file"
-            raise RunFolderError(f"{flag} {path} {where}; give a folder")
-        if p.is_dir() and is_run_folder(p):
-            where = "is" if p == path else f"lies inside {p}, which is"
-            raise RunFolderError(f"{flag} {path} {where} a training run's folder; only the run writes there (so "
-                                 "it stays resumable): choose another folder")
+    check_output_path(path, flag)
+    check_outside_runs(path, flag)
     if path.is_dir():
         foreign = sorted(e.name for e in path.iterdir()
                          if not any(fnmatch.fnmatch(e.name, pattern) for pattern in own))

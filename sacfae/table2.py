@@ -293,7 +293,8 @@ def main(argv=None) -> Path:
         evals += [f for f in sorted(args.output.glob("eval_*")) if f not in evals and (f / "metrics.json").is_file()]
     # The planner rows at 160×120 differ from the learned rows in their camera by design (same
     # forests, starts and goals: tests/test_table2_export.py), which --compare would refuse.
-    compare = ["--compare", *map(str, evals), "--allow-mismatch", "--output", str(args.output)]
+    compare = ["--compare", *map(str, evals), "--allow-mismatch", "env.camera.width,env.camera.height",
+               "--output", str(args.output)]
     print(f"sacfae-evaluate {shlex.join(compare)}")
     if not args.dry_run and evals:
         evaluate_main(compare)

@@ -49,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli import METHOD_NAMES
+from .metrics import SUCCESS_RADIUS, spl_per_episode
 from .modules.factories import ENCODERS
 from .plotting import pyplot
 from .report import read_metrics
@@ -59,9 +61,8 @@ from .tables import PAPER_TABLE2, SCENES
 __all__ = ["Row", "discover", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
            "ENCODER_METHODS"]
 
-ENCODER_METHODS = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT",
-                   "rae_deep": "SAC_RAE (deep variant)"}
-"""Our method names; ``rae`` is Table 2's SAC_RAE, ``rae_deep`` a variant (``sacfae.modules.rae``)."""
+ENCODER_METHODS = METHOD_NAMES
+"""Our method names (``sacfae.cli.METHOD_NAMES``); ``rae`` is Table 2's SAC_RAE, ``rae_deep`` a variant."""
 PAPER_ROW = {"fae": "SAC_FAE", "rae": "SAC_RAE", "cnn": "SAC_CNN", "vit": "SAC_ViT", "rae_deep": "SAC_RAE",
              "ego": "EGO-Planner", "fast": "FAST-Planner"}
 """The paper's row each of ours is compared with (``goal``, the blind controller, has none)."""
@@ -167,9 +168,9 @@ def _values(row: Row, scene: str, column: str) -> np.ndarray:
         return e["crash"]
     if column == "TR":
         return e["timeout"]
-    if column == "SPL":
-        l, p = e["start_goal_distance"], e["path_length"]
-        return np.where(e["success"] == 1, l / np.maximum(np.maximum(p, l), 1e-12), 0.0)
+    if column == "SPL":  # the one definition (sacfae.metrics): l_i up to the success region
+        radius = row.config.get("nav_config", {}).get("task", {}).get("success_radius", SUCCESS_RADIUS)
+        return spl_per_episode(e["success"], e["start_goal_distance"], e["path_length"], radius)
     if column == "Avg":
         return e["path_length"] / e["flight_time"]
     if column == "Max":
