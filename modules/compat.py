@@ -1,9 +1,8 @@
 """The one place that touches a library's private attribute, because no public way exists yet.
 
-Every entry says what it works around and why there is no public alternative, checks the library
-version it was written against, and degrades to doing nothing when the attribute has gone (so a
-library upgrade can never break a run through this module; at worst the workaround stops
-applying). ``tests/test_private_api.py`` fails on any private attribute of torch, torchrl,
+Every entry says what it works around and why there is no public alternative, and degrades to
+doing nothing when the attribute has gone (so a library upgrade can never break a run through
+this module; at worst the workaround stops applying). ``tests/test_private_api.py`` fails on any private attribute of torch, torchrl,
 tensordict or ray outside this file (docs/DESIGN.md §8.13).
 
 ``carries_grad(t)``: whether ``t`` requires grad, looking through ``torch.vmap``'s batching
@@ -11,8 +10,10 @@ wrappers. Stock TorchRL ``SACLoss`` evaluates its twin Q heads under ``vmap`` ov
 parameters, and a batched wrapper reports ``requires_grad=False`` whatever it wraps; the critic's
 encoder shield (:class:`sacfae.modules.QNet`) must tell the live parameters (Q loss) from
 SACLoss's detached copies (actor loss). torch offers no public "unwrap" for vmap's tensors.
-Without ``torch._C._functorch`` the plain ``requires_grad`` is used, which keeps the shield on in
-both calls (the safe side: no actor gradient reaches the encoder). sacfae's own update
+Without ``torch._C._functorch`` the plain ``requires_grad`` is used: the shield then detaches
+the latent in both of stock SACLoss's calls, so no actor gradient reaches the encoder, but no
+critic gradient either (a stock-SACLoss pipeline would train no encoder, and
+``tests/test_update_fused.py`` would fail on the encoder's gradients). sacfae's own update
 (``sacfae.loss``) uses neither vmap nor this.
 
 It lives in ``sacfae.modules`` (the lowest layer that needs one), so the networks can use it and
@@ -25,7 +26,7 @@ from datetime import timedelta
 
 import torch
 
-__all__ = ["TorchDispatchMode", "carries_grad", "extend_ray_weight_sync_timeout"]
+__all__ = ["TorchDispatchMode", "HOST_READ_OP", "carries_grad", "extend_ray_weight_sync_timeout"]
 
 
 def _torch_dispatch_mode():
@@ -41,6 +42,11 @@ def _torch_dispatch_mode():
 
 TorchDispatchMode = _torch_dispatch_mode()
 """``torch``'s dispatch-mode base class, or None where this torch has moved it."""
+
+HOST_READ_OP = torch.ops.aten._local_scalar_dense.default
+"""The aten op of every read of a device value by the host (``t.item()``, ``bool(t)``): aten
+names it with a leading underscore, and there is no public alias (the capturability test
+refuses it inside an update)."""
 
 
 def extend_ray_weight_sync_timeout(seconds: float) -> bool:

@@ -240,9 +240,14 @@ def test_planner_latency_measured_uses_each_calls_time(monkeypatch):
 
     clock = iter(range(10_000))
     monkeypatch.setattr(module.time, "perf_counter", lambda: next(clock) * 0.12)
-    _, policy = _actions("measured", steps=4)
+    late, policy = _actions("measured", steps=5)
     assert policy.latency == "measured" and policy.measured_ms[0] == pytest.approx(120.0)
-    assert policy.countdown.max() <= 3
+    # the first plan is 3 steps late: the drone hovers for steps 0-2 and follows it from step 3
+    from sacfae.envs.dynamics import command_to_action
+
+    hover = command_to_action(torch.zeros(2, 4), policy.dynamics)
+    assert torch.allclose(late[:3, :, :3], hover[:, :3].expand(3, 2, 3), atol=1e-6)
+    assert not torch.allclose(late[3, :, :3], hover[:, :3], atol=1e-3)
 
 
 def test_evaluate_planner_latency_flag_is_for_the_planners_only(tmp_path, capsys):

@@ -28,10 +28,8 @@ def test_pipeline_then_continue(tmp_path, capsys):
     trained = json.loads((out / "cnn_seed0" / "config.json").read_text())["env"]
     assert goal["camera"] == trained["camera"] and goal["task"]["max_steps"] == trained["task"]["max_steps"]
     err = capsys.readouterr().err
-    if "different episode sets" in err:  # only the planners' 160x120 camera differs, on purpose
-        import re
-
-        assert re.findall(r"(?:\(|; )([a-z_]+): ", err.split("different episode sets or settings", 1)[1]) == ["camera"]
+    # only the planners' 160x120 camera differs, on purpose, and the comparison says so
+    assert "rows flown in unlike settings (env.camera.height, env.camera.width)" in err
     assert (out / "eval_ego_160x120" / "metrics.json").is_file() and (out / "eval_fast_32x24" / "metrics.json").is_file()
 
     recipe().main(argv)  # same command: everything kept

@@ -54,8 +54,8 @@ def test_claims_pair_the_rows_and_give_a_verdict(grid):
     by = {(c["claim"], c["scene"]): c for c in items}
     cnn = by[("SAC_FAE vs SAC_CNN", "simple")]
     assert cnn["paper_difference"] == pytest.approx(0.26) and cnn["seeds_fae"] == 2 and cnn["episodes"] == 2
-    assert cnn["low"] <= cnn["difference"] <= cnn["high"]
-    assert cnn["verdict"] in ("reproduced", "reversed", "not resolved at this scale")
+    # smoke runs succeed nowhere (12-step episodes): a zero difference cannot be resolved
+    assert cnn["difference"] == 0.0 and cnn["verdict"] == "not resolved at this scale"
     assert ("SAC_FAE vs EGO-style planner (32x24, latency 100 ms)", "simple") in by
     assert "Verdict" in (results / "claims.md").read_text()
 

@@ -17,7 +17,7 @@ from torchrl.modules import TanhNormal
 from sacfae.builders import (build_agent, build_env, build_loss, build_optimizer, build_replay,
                              build_target_updater, env_specs)
 from sacfae.collect import STORED_KEYS
-from sacfae.modules.compat import TorchDispatchMode
+from sacfae.modules.compat import HOST_READ_OP, TorchDispatchMode
 from sacfae.config import make_config
 from sacfae.trainer import make_update_step
 from sacfae.modules.heads import DeviceTanhNormal
@@ -32,7 +32,7 @@ class HostTensors(TorchDispatchMode):
         self.sites = []
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        if func in (torch.ops.aten.lift_fresh.default, torch.ops.aten._local_scalar_dense.default):
+        if func in (torch.ops.aten.lift_fresh.default, HOST_READ_OP):
             frames = [f for f in traceback.extract_stack()[:-1] if "_python_dispatch" not in f.filename]
             self.sites.append(" <- ".join(f"{f.filename}:{f.lineno}" for f in frames[-3:][::-1]))
         return func(*args, **(kwargs or {}))

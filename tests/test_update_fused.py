@@ -114,9 +114,15 @@ def test_fused_update_keeps_the_batchnorm_statistics_of_the_reference():
         torch.testing.assert_close(value, ref[key], msg=key)
 
 
-def test_forward_is_the_fused_path_and_each_term_keeps_its_routing():
+def test_forward_is_the_fused_path_and_each_term_keeps_its_routing(monkeypatch):
     loss = build("fae")
     assert_same_losses(loss, loss.fused_forward, 3)
+
+    def refused(batch):
+        raise AssertionError("forward took the stock-SACLoss path")
+
+    monkeypatch.setattr(loss, "reference_forward", refused)
+    loss(batch())  # sacfae's own heads: the fused path, never the stock one
     # The actor loss alone reaches the actor only (not the encoder, not the Q heads).
     loss.zero_grad(set_to_none=True)
     loss(batch())["loss_actor"].backward()
