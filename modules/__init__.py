@@ -18,12 +18,16 @@ Design::
     measurement.py  MeasurementEncoder: 2-layer MLP (SiLU) on the state vector -> 128 features
     heads.py        make_actor (ProbabilisticActor, TanhNormal with the spec's bounds, log-std
                     tanh-rescaled into [-10, 2]) and make_critic (ONE Q net; SACLoss makes the
-                    twin); each head owns its MeasurementEncoder; MLPs of depth 4 x 1024, SiLU
-    factories.py    make_encoder / make_decoder by name ("fae", "rae", "cnn", "vit") and the
+                    twin); each head owns its MeasurementEncoder; MLPs of depth 4 x 1024, SiLU;
+                    QNet.stacked_forward runs the twin heads as one batched module and
+                    tanh_normal_rsample draws the actor's action in closed form (the fused update)
+    factories.py    make_encoder / make_decoder by name ("fae", "rae", "rae_deep", "cnn", "vit") and the
                     TensorDictModule wrappers make_encoder_module / make_decoder_module /
                     make_detach_module with configurable keys; built from shapes passed in
     export.py       DeterministicPolicy (encoder + actor mean action) and export to ONNX /
                     TorchScript for deployment, with an equality check and a latency probe
+    compat.py       the project's only use of library internals, each guarded and explained (no
+                    public way yet); the lowest layer that needs one, so both sides may import it
 
 Data flow in the agent (keys are defaults and configurable)::
 

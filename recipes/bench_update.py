@@ -15,14 +15,14 @@ as one CUDA graph, CUDA only) and ``compile+cudagraph``; each in fp32 and under 
 variant that fails is reported and skipped.
 
 ``--baseline-python PY``: also measure the trainer's update of the checkout that ``PY``'s sacfae
-comes from (e.g. a venv over a git worktree of an older commit: ``git worktree add /tmp/base
-1ca1fdb``, a venv with ``pip install --no-deps -e /tmp/base``). Each measurement runs in its own
+comes from (e.g. a venv over a git worktree of an older commit: ``git worktree add
+../sacfae-1ca1fdb 1ca1fdb``, a venv with ``pip install --no-deps -e ../sacfae-1ca1fdb``). Each measurement runs in its own
 process; the rounds alternate baseline and current (``--rounds``), so both see the same machine
 load, and the summary gives the median ratio. Times are CPU time of the process (``--clock
 process``, default on CPU: robust on a shared machine) or wall time (``--clock wall``)::
 
-    python recipes/bench_update.py --preset laptop --variants fused,reference
-    python recipes/bench_update.py --preset laptop --baseline-python /tmp/base-venv/bin/python --rounds 5
+    python recipes/bench_update.py --preset laptop --variants fused-fp32,reference-fp32
+    python recipes/bench_update.py --preset laptop --baseline-python <venv>/bin/python --rounds 5
     python recipes/bench_update.py --preset paper --device cuda --batch-size 256 --repeats 200 --variants all
 
 Prints one line per measurement and a JSON summary (``--json FILE`` writes it too).

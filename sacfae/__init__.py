@@ -8,12 +8,12 @@ a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy i
 (docs/DESIGN.md §1)::
 
     config.py      the ONE typed config tree (the env's NavConfig is its ``env`` section),
-                   presets laptop / paper / quick / smoke; one parser for presets, flags, JSON
+                   presets laptop / laptop-card / paper / quick / smoke; one parser for presets,
+                   flags, JSON
     builders.py    env, agent (encoder, decoder, actor, critic), loss, optimizer, replay and the
                    acting policy from a config and the env's specs
     collect.py     batched collection from N envs into the replay (Algorithm 1's inner loop)
     collect_ray.py the same rounds with the envs in Ray workers (``collect.backend=ray``)
-    compat.py      the only use of library internals, each guarded and explained (no public way yet)
     replay.py      on-device replay of 25,600 transitions in a memory-conscious layout
     loss.py        SACFAELoss: TorchRL's SACLoss with the encoder kept outside it (critic and
                    reconstruction train it, the actor reads a detached latent), two soft-update
@@ -33,7 +33,10 @@ a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy i
     evaluation.py  seeded evaluation of any policy over scenes (same episodes for every method)
     report.py      evaluation files: per-episode CSV, markdown, JSON, trajectory PNGs, depth GIFs
     plotting.py    the one picture convention (depth colours in metres, outcome colours)
-    table2.py      the Table 2 reproduction pipeline (stages, resume); table2_ray.py its Ray grid
+    table2.py      the Table 2 reproduction pipeline; table2_stages.py its stages (resume,
+                   provenance), table2_ray.py its Ray grid, table2_stats.py the seed-and-episode
+                   bootstrap and verdicts, table2_export.py the result files
+    quiet.py       how loud the libraries are (TorchRL, Warp, Ray's init options)
     planners/      the EGO-Planner-style map-based baseline (occupancy, search, B-spline optimisation)
     cli.py         the command lines ``sacfae-train`` and ``sacfae-evaluate``
 

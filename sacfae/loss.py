@@ -223,7 +223,7 @@ class SACFAELoss(nn.Module):
 
     def reference_forward(self, batch: TensorDictBase) -> TensorDict:
         """The same losses through stock TorchRL ``SACLoss`` (``qvalue_v2_loss``, ``actor_loss``,
-        ``alpha_loss``): the oracle the fused :meth:`forward` is tested against (it costs ~3×
+        ``alpha_loss``): the oracle the fused :meth:`forward` is tested against (it costs ~1.3×
         the ops: ``vmap`` over the Q heads, tensordict bookkeeping, the distribution objects)."""
         td = self.encode(batch)
         latent = td.get(self.latent_key)
