@@ -391,7 +391,7 @@ class ForestNavEnv(EnvBase):
     # ------------------------------------------------------------------ step
 
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
-        expected = (self.num_envs, 4)
+        expected = (self.num_envs, ACTION_DIM)
         if tuple(action.shape) != expected:  # shapes are host metadata: no sync
             raise ValueError(f"ForestNavEnv got an action of shape {tuple(action.shape)}; expected "
                              f"{expected} (num_envs, [vx, vy, vz, yaw_rate])")
@@ -416,7 +416,7 @@ class ForestNavEnv(EnvBase):
         task, cam, rew, dyc = cfg.task, cfg.camera, cfg.reward, cfg.dynamics
         action = tensordict.get("action", None)
         if action is None:
-            raise KeyError(f"step() needs an 'action' entry of shape ({self.num_envs}, 4) in [-1, 1]; the "
+            raise KeyError(f"step() needs an 'action' entry of shape ({self.num_envs}, {ACTION_DIM}) in [-1, 1]; the "
                            f"tensordict holds {sorted(str(k) for k in tensordict.keys())}")
         if not action.is_floating_point():
             raise TypeError(f"action has dtype {action.dtype}; expected a floating tensor in [-1, 1] "

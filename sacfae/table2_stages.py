@@ -145,7 +145,7 @@ def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> fl
     try:
         rc = train_main(argv) if stage.kind == "train" else evaluate_main(argv)
     except SystemExit as exc:  # argparse errors and explicit exits
-        rc = exc.code if isinstance(exc.code, int) else 2
+        rc = 0 if exc.code is None else exc.code if isinstance(exc.code, int) else 2
     seconds = time.perf_counter() - t0
     write_provenance(stage.folder, command, argv, seconds, rc)
     if stage.kind == "train" and rc in (EXIT_INTERRUPTED, EXIT_TERMINATED):

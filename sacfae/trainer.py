@@ -252,7 +252,7 @@ class Trainer:
             count = min(n, self.cfg.train.eval_episodes - len(flights))
             flights += fly_wave(self.eval_env, self.policy, count, seed=self.cfg.seed + EVAL_SEED_OFFSET + wave)
             wave += 1
-        return summarize([f.stats for f in flights])
+        return summarize([f.stats for f in flights], self.cfg.env.task.success_radius)
 
     def log_row(self, window: _RowWindow, fraction: float, evaluation: dict | None) -> None:
         c, times = self.counters, timeit.todict(percall=False)
@@ -260,7 +260,7 @@ class Trainer:
         row["train/replay_size"] = float(len(self.replay))
         row["train/obstacle_fraction"] = fraction
         row["train/goal_radius"] = self.env.config.task.goal_radius
-        row.update({f"train/{k}": v for k, v in summarize(window.episodes).items()
+        row.update({f"train/{k}": v for k, v in summarize(window.episodes, self.env.config.task.success_radius).items()
                     if k != "episodes" and f"train/{k}" in self.logger.keys})  # the window's count is not the total
         if window.loss_sum is not None:
             row.update({f"loss/{k}": float(v) / window.loss_rounds for k, v in window.loss_sum.items()
@@ -340,7 +340,7 @@ class Trainer:
                         self.checkpoint()
                 bar.update(min(c["episodes"], tc.episodes) - bar.n)
                 if recent:
-                    s = summarize(recent)
+                    s = summarize(recent, cfg.env.task.success_radius)
                     bar.set_postfix(sr=f"{s['success_rate']:.2f}", ret=f"{s['return']:.1f}", upd=c["updates"],
                                     refresh=False)
                 if stop:

@@ -191,7 +191,8 @@ class MapPlanner(TensorDictModuleBase):
                 self._replan(plan, pos, vel, acc, goal)
             if newest.device.type == "cuda":
                 torch.cuda.synchronize(newest.device)
-            self.measured_ms.append((time.perf_counter() - start) * 1000.0)
+            if plan.any():  # a call that planned nothing (map update only) is not a planning time
+                self.measured_ms.append((time.perf_counter() - start) * 1000.0)
             if self.latency is not None and plan.any():
                 steps = self.fixed_steps if self.fixed_steps is not None else latency_steps(
                     self.measured_ms[-1] / 1000.0, self.dt)
