@@ -54,7 +54,7 @@ from .metrics import SUCCESS_RADIUS, spl_per_episode
 from .modules.factories import ENCODERS
 from .plotting import pyplot
 from .report import read_metrics
-from .table2_stages import PROVENANCE, provenance_path
+from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
@@ -449,11 +449,14 @@ def _progress(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def training_curves(grid: Path, window: int = 25) -> dict[str, dict]:
     """encoder -> {"episode", "mean", "std", "min", "max", "seeds" (per episode), "runs"}: each
     run's ``train/return`` against ``train/episodes`` interpolated to every whole episode of its
-    range, smoothed by a trailing mean over ``window`` episodes; then across seeds."""
+    range, smoothed by a trailing mean over ``window`` episodes; then across seeds. Only finished
+    trainings (``run_state == "done"``): a run still training would drag the mean's tail."""
     runs: dict[str, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     for folder in sorted(Path(grid).iterdir()):
         m = re.match(r"^(?P<encoder>.+)_seed(?P<seed>\d+)$", folder.name)
         if not (m and m["encoder"] in ENCODERS and (folder / "progress.csv").is_file()):
+            continue
+        if run_state(folder) != "done":
             continue
         e, v = _progress(folder / "progress.csv")
         if len(e) == 0:
@@ -565,6 +568,18 @@ def commands_text(grid: Path) -> str:
 
 
 # -- export ---------------------------------------------------------------------------------------
+GRID_MARK = "<grid>"
+"""What the exported files write for the grid's own folder: results travel to other machines, and
+this machine's path means nothing there (``<grid>/fae_seed0`` is the run folder inside the grid)."""
+
+
+def _portable(text: str, grid: Path) -> str:
+    """``text`` with the grid folder's absolute path (and the path as given) written as ``<grid>``."""
+    for form in sorted({str(Path(grid).resolve()), str(grid)}, key=len, reverse=True):
+        text = text.replace(form, GRID_MARK)
+    return text
+
+
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:
     """Write every file of the module docstring under ``output``; returns them by name."""
     grid, output = Path(grid), Path(output)
@@ -577,10 +592,10 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         dest = output / r.name
         dest.mkdir(exist_ok=True)
         for name in ("metrics.json", "episodes.csv"):
-            shutil.copy2(r.folder / name, dest / name)
+            (dest / name).write_text(_portable((r.folder / name).read_text(), grid))
         if provenance_path(r.folder).is_file():
-            shutil.copy2(provenance_path(r.folder), dest / "provenance.json")
-    (output / "commands.txt").write_text(commands_text(grid))
+            (dest / "provenance.json").write_text(_portable(provenance_path(r.folder).read_text(), grid))
+    (output / "commands.txt").write_text(_portable(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
     (output / "comparison.md").write_text(comparison_markdown(rows, resamples, title=f"Table 2 grid `{grid.name}`"))
     written["comparison"] = output / "comparison.md"

@@ -128,3 +128,11 @@ def test_claims_and_figure_on_hand_made_rows(tmp_path):
     assert "**SAC_FAE, 3 seeds (mean)** (ours) | 0.85 | 0.15 |" in text
     assert "| **SAC_RAE, 3 seeds (mean)** (ours) | 3 x 100 | 0.60 [0.5" in text  # +-0.1: 100 episodes
     assert plot_sr(rows, tmp_path / "sr.png", resamples=500).is_file() and (tmp_path / "sr.csv").is_file()
+
+
+def test_exported_files_name_no_path_of_this_machine(grid):
+    folder, results = grid
+    for path in results.rglob("*"):
+        if path.suffix in (".json", ".csv", ".md", ".txt"):
+            assert str(folder.resolve()) not in path.read_text(), path
+    assert "<grid>/" in (results / "commands.txt").read_text()
