@@ -1,18 +1,11 @@
 """recipes/export_policy.py: a bad checkpoint or output is one line, exit 2, nothing written."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from recipe_loader import load_recipe
 
 
 def recipe():
-    spec = importlib.util.spec_from_file_location("export_policy", ROOT / "recipes" / "export_policy.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe("export_policy")
 
 
 @pytest.mark.parametrize("case", ["truncated", "under_a_file"])

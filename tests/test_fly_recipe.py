@@ -1,18 +1,11 @@
 """recipes/fly.py: where it may write, and what its trajectory plot explains."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from recipe_loader import load_recipe
 
 
 def recipe():
-    spec = importlib.util.spec_from_file_location("fly", ROOT / "recipes" / "fly.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe("fly")
 
 
 def _snapshot(folder):

@@ -1,20 +1,15 @@
 """Smoke test of recipes/render_demo.py: one small forest, two views, PNG + MJCF written."""
 
-import importlib.util
 from pathlib import Path
 
 import imageio.v3 as iio
 import mujoco
 import numpy as np
-
-RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "render_demo.py"
+from recipe_loader import load_recipe
 
 
 def _load_recipe():
-    spec = importlib.util.spec_from_file_location("render_demo", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe("render_demo")
 
 
 def test_render_demo_writes_a_readable_png_and_a_loadable_mjcf(tmp_path):

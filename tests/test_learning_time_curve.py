@@ -1,20 +1,15 @@
 """recipes/learning_time_curve.py: validation success against wall time, from run folders."""
 
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from recipe_loader import load_recipe
 
 
 def recipe():
-    spec = importlib.util.spec_from_file_location("learning_time_curve", ROOT / "recipes" / "learning_time_curve.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe("learning_time_curve")
 
 
 def fake_run(folder: Path, seed: int, finished: bool) -> None:

@@ -1,21 +1,15 @@
 """What the pictures say: titles, axes and labels that do not collide."""
 
 import csv
-import importlib.util
 import json
-from pathlib import Path
 
 import matplotlib.figure
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from recipe_loader import load_recipe
 
 
 def recipe(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "recipes" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe(name)
 
 
 @pytest.fixture

@@ -1,19 +1,12 @@
 """Smoke run of recipes/bench_render.py at a tiny size: every method runs, brute force and the BVH walk
 agree with (a), the binned camera."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-BENCH = Path(__file__).resolve().parents[1] / "recipes" / "bench_render.py"
+from recipe_loader import load_recipe
 
 
 def load_bench():
-    spec = importlib.util.spec_from_file_location("bench_render", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_recipe("bench_render")
 
 
 def test_bench_smoke(tmp_path, capsys):
