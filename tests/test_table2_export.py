@@ -136,3 +136,12 @@ def test_exported_files_name_no_path_of_this_machine(grid):
         if path.suffix in (".json", ".csv", ".md", ".txt"):
             assert str(folder.resolve()) not in path.read_text(), path
     assert "<grid>/" in (results / "commands.txt").read_text()
+
+
+def test_each_trainings_summary_is_exported(grid):
+    folder, results = grid
+    runs = [run for run in folder.glob("*_seed*") if (run / "summary.json").is_file()]
+    assert runs  # the smoke grid's trainings finished
+    for run in runs:
+        exported = json.loads((results / run.name / "summary.json").read_text())
+        assert exported["counters"] == json.loads((run / "summary.json").read_text())["counters"]
