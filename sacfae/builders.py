@@ -8,6 +8,7 @@
     optimizer = build_optimizer(cfg, loss)
     replay = build_replay(cfg, device)
     policy = build_policy(agent)                          # depth -> latent -> detach -> actor
+    collector = build_collector(cfg, env, policy, replay)  # a Collector: local loop or Ray workers
 
 :class:`EnvSpecs` is the small, JSON-able summary of the specs that checkpoints store, so that
 ``load_policy`` can rebuild the networks without constructing an environment.
@@ -23,6 +24,7 @@ from torchrl.data import Bounded
 
 from . import loss as loss_lib
 from . import replay as replay_lib
+from .collect import BatchCollector, Collector
 from .config import Config
 from .modules import factories as module_factories
 from .modules.heads import make_actor, make_critic
@@ -139,3 +141,28 @@ def build_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.Tar
 def build_replay(cfg: Config, device):
     return replay_lib.make_replay(cfg.replay.capacity, cfg.optim.batch_size, device,
                                   cfg.replay.depth_dtype)
+
+
+def build_collector(cfg: Config, env, policy, replay, *, transitions_done: int = 0,
+                    seed: int | None = None) -> Collector:
+    """The :class:`~sacfae.collect.Collector` of ``cfg.collect.backend``: the local loop over
+    ``env`` (``"local"``), or ``cfg.collect.workers`` Ray workers with envs of their own (``"ray"``).
+
+    Args:
+        transitions_done: transitions collected before (a resumed run): the random warm-up
+            (``optim.init_random_steps``) continues from there instead of starting over.
+        seed: the Ray workers' base seed (``cfg.seed`` when ``None``; a resumed run passes its
+            re-seeded value, as it re-seeds the local env). The local loop uses ``env``'s own seed.
+    """
+    if cfg.collect.backend == "ray":
+        from dataclasses import replace
+
+        from .collect_ray import RayBatchCollector
+
+        seeded = cfg if seed is None else replace(cfg, seed=seed)
+        collector = RayBatchCollector(seeded, env, policy, replay,
+                                      max(0, cfg.optim.init_random_steps - transitions_done))
+    else:
+        collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
+    collector.total_transitions = transitions_done
+    return collector

@@ -2,7 +2,7 @@
 logging, periodic greedy evaluation, atomic checkpoints and resume.
 
 One *round* reads top to bottom in :meth:`Trainer.run`: **schedule** (the curriculum thins the
-training forests) -> **collect** (:meth:`BatchCollector.collect` until
+training forests) -> **collect** (:meth:`Collector.collect` until
 ``collect.episodes_per_round`` episodes have finished) -> **update**
 (``optim.updates_per_episode × finished`` updates, capped by ``optim.max_updates_per_round``; none
 before the replay holds ``optim.min_replay``) -> **log** (a row every ``train.log_every`` rounds,
@@ -38,7 +38,7 @@ from tqdm.auto import tqdm
 
 from .checkpoint import BEST_POLICY_NAME as BEST_POLICY
 from .checkpoint import load_checkpoint, save_checkpoint
-from .collect import BatchCollector
+from .builders import build_collector
 from .config import Config, config_to_dict, save_config
 from .envs.rewards import REWARD_TERMS
 from .loss import LOSS_KEYS, total_loss
@@ -177,20 +177,11 @@ class Trainer:
 
     def _make_collector(self):
         """``collect.backend``: the local loop, or Ray workers (re-seeded and with the random
-        warm-up left over, as the local env, on resume)."""
-        cfg, done = self.cfg, int(self.counters["env_steps"])
-        if cfg.collect.backend == "ray":
-            from dataclasses import replace
-
-            from .collect_ray import RayBatchCollector
-
-            seeded = replace(cfg, seed=cfg.seed + RESUME_SEED_STRIDE * int(self.counters["rounds"]))
-            collector = RayBatchCollector(seeded, self.env, self.policy, self.replay,
-                                          max(0, cfg.optim.init_random_steps - done))
-        else:
-            collector = BatchCollector(self.env, self.policy, self.replay, cfg.optim.init_random_steps)
-        collector.total_transitions = done
-        return collector
+        warm-up left over, as the local env, on resume): :func:`sacfae.builders.build_collector`."""
+        rounds = int(self.counters["rounds"])
+        return build_collector(self.cfg, self.env, self.policy, self.replay,
+                               transitions_done=int(self.counters["env_steps"]),
+                               seed=self.cfg.seed + RESUME_SEED_STRIDE * rounds)
 
     def checkpoint(self):
         return save_checkpoint(self.folder, self.state())

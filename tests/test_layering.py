@@ -126,4 +126,12 @@ def test_no_import_cycle():
 def test_the_checker_sees_lazy_and_relative_imports():
     assert "sacfae.envs.render" in imports_of("sacfae.envs.scene")          # from . import render
     assert "sacfae.envs.navigation" in imports_of("sacfae.envs.gym_adapter")  # lazy, inside __init__
-    assert "sacfae.collect_ray" in imports_of("sacfae.trainer")             # lazy, inside a method
+    assert "sacfae.collect_ray" in imports_of("sacfae.builders")            # lazy, inside a function
+
+
+def test_the_trainer_knows_collectors_only_through_the_builder():
+    """The builder picks the collector (``collect.backend``); the trainer uses the ``Collector``
+    protocol and imports neither implementation, so a third backend changes no trainer code."""
+    imported = imports_of("sacfae.trainer")
+    assert "sacfae.builders" in imported
+    assert not {"sacfae.collect", "sacfae.collect_ray"} & set(imported), imported
