@@ -1,4 +1,5 @@
-"""Shared pytest configuration: ``gpu`` tests skip cleanly without CUDA."""
+"""Shared pytest configuration: ``gpu`` tests skip cleanly without CUDA; one torch thread per
+xdist worker."""
 
 import os
 
@@ -9,6 +10,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import pytest  # noqa: E402
 import torch  # noqa: E402
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # One test process per core (pyproject's -n auto): each keeps to one thread instead of all
+    # of them fighting over every core.
+    torch.set_num_threads(1)
 
 
 def pytest_collection_modifyitems(config, items):

@@ -25,6 +25,7 @@ def _error(capsys, argv) -> str:
     return capsys.readouterr().err
 
 
+@pytest.mark.integration  # flies, plots and encodes videos (~20 s): its own CI step
 def test_goal_policy_end_to_end(tmp_path, capsys):
     out = tmp_path / "eval"
     rc = main(["--policy", "goal", "--scenes", "simple,complex", "--episodes", "2", "--num-envs", "2",

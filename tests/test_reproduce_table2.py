@@ -14,6 +14,7 @@ def recipe():
     return sacfae.table2
 
 
+@pytest.mark.integration  # trains, evaluates, compares and resumes (~25 s): its own CI step
 def test_pipeline_then_continue(tmp_path, capsys):
     out = tmp_path / "t2"
     argv = ["--preset", "smoke", "--encoders", "cnn", "--scenes", "simple", "--eval-episodes", "1",

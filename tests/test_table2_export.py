@@ -11,6 +11,8 @@ import torch
 import sacfae.table2
 from sacfae.table2_export import discover, training_curves
 
+GRID = pytest.mark.integration  # the tests on the `grid` fixture: it trains and flies a smoke grid (~45 s)
+
 
 @pytest.fixture(scope="module")
 def grid(tmp_path_factory):
@@ -23,6 +25,7 @@ def grid(tmp_path_factory):
     return out, results
 
 
+@GRID
 def test_export_writes_every_result_file(grid):
     out, results = grid
     rows = ["eval_cnn_seed0", "eval_cnn_seed1", "eval_fae_seed0", "eval_fae_seed1", "eval_goal",
@@ -30,6 +33,9 @@ def test_export_writes_every_result_file(grid):
     for row in rows:
         for name in ("metrics.json", "episodes.csv", "provenance.json"):
             assert (results / row / name).is_file(), (row, name)
+    for run in ("cnn_seed0", "fae_seed1"):
+        for name in ("summary.json", "progress.csv", "config.json"):
+            assert (results / run / name).is_file(), (run, name)
     for name in ("commands.txt", "comparison.md", "table2_sr.png", "table2_sr.csv", "fig6_training_return.png",
                  "fig6_training_return.csv", "claims.md", "claims.json"):
         assert (results / name).is_file(), name
@@ -48,6 +54,7 @@ def test_export_writes_every_result_file(grid):
     assert timing["planner_timing"]["latency"] == 100.0 and timing["planner_timing"]["replanning_calls"] > 0
 
 
+@GRID
 def test_claims_pair_the_rows_and_give_a_verdict(grid):
     _, results = grid
     items = json.loads((results / "claims.json").read_text())
@@ -60,6 +67,7 @@ def test_claims_pair_the_rows_and_give_a_verdict(grid):
     assert "Verdict" in (results / "claims.md").read_text()
 
 
+@GRID
 def test_fig6_is_the_mean_of_the_seeds_with_a_band(grid):
     out, results = grid
     curves = training_curves(out, window=2)
@@ -130,6 +138,7 @@ def test_claims_and_figure_on_hand_made_rows(tmp_path):
     assert plot_sr(rows, tmp_path / "sr.png", resamples=500).is_file() and (tmp_path / "sr.csv").is_file()
 
 
+@GRID
 def test_exported_files_name_no_path_of_this_machine(grid):
     folder, results = grid
     for path in results.rglob("*"):
@@ -138,6 +147,7 @@ def test_exported_files_name_no_path_of_this_machine(grid):
     assert "<grid>/" in (results / "commands.txt").read_text()
 
 
+@GRID
 def test_each_trainings_summary_is_exported(grid):
     folder, results = grid
     runs = [run for run in folder.glob("*_seed*") if (run / "summary.json").is_file()]
