@@ -6,7 +6,9 @@ result files, and the statistics that read it.
 
 What it writes into the output folder:
 
-- ``<run>/summary.json``: each training's counters, times and closing comparison (``<enc>_seed<S>``);
+- ``<run>/summary.json``, ``<run>/progress.csv``, ``<run>/config.json``: each training's counters,
+  times and closing comparison, its training log (Fig. 6's source; episode lengths, update rates)
+  and its whole config (``<enc>_seed<S>``; a training still under way exports its log so far);
 - ``<row>/metrics.json``, ``<row>/episodes.csv`` (+ ``provenance.json`` where the stage recorded
   one): per evaluation row, copied from ``OUT/<row>/``. Rows are the folders ``OUT/eval_*``:
   ``eval_<encoder>_seed<S>`` are learned rows (one per training seed), the others reference rows
@@ -596,10 +598,12 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
             (dest / name).write_text(_portable((r.folder / name).read_text(), grid))
         if provenance_path(r.folder).is_file():
             (dest / "provenance.json").write_text(_portable(provenance_path(r.folder).read_text(), grid))
-    for summary in sorted(Path(grid).glob("*_seed*/summary.json")):  # each training's counters and times
-        dest = output / summary.parent.name
+    for run in sorted(p.parent for p in Path(grid).glob("*_seed*/config.json")):  # each training's own files
+        dest = output / run.name
         dest.mkdir(exist_ok=True)
-        (dest / "summary.json").write_text(_portable(summary.read_text(), grid))
+        for name in ("summary.json", "progress.csv", "config.json"):
+            if (run / name).is_file():
+                (dest / name).write_text(_portable((run / name).read_text(), grid))
     (output / "commands.txt").write_text(_portable(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
     (output / "comparison.md").write_text(comparison_markdown(rows, resamples, title=f"Table 2 grid `{grid.name}`"))
