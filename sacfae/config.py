@@ -22,9 +22,9 @@ Presets (:data:`PRESETS`):
                 trains in the ``medium`` forest (its levers and their measured effects are in
                 BENCHMARKS.md).
     ``laptop-card`` the ``laptop`` preset with the design card's schedule: a replay of about 50
-                episodes (5,000 transitions: 50 × the ~100-step mean episode of laptop runs) and
-                200 updates per finished episode, instead of 25,600 transitions (~250 episodes) and
-                100 updates.
+                episodes (7,000 transitions: 50 × the ~140-step mean training episode of laptop
+                runs) and 200 updates per finished episode, instead of 25,600 transitions (~180
+                episodes) and 100 updates.
     ``quick``   an empty field, an 8 m goal the drone starts facing: the goal-seeking half of the
                 task in minutes (32x24 depth, MLPs of 2 x 256, batch 32, 4 envs).
     ``smoke``   seconds: for tests of the plumbing, not for learning.
@@ -172,8 +172,9 @@ COLLECT_BACKENDS = ("local", "ray")
 @dataclass(frozen=True)
 class ReplayConfig:
     capacity: int = 25_600
-    """Replay capacity in transitions (Table 1's 25,600: about 250 episodes at a ~100-step mean; the
-    text's "about 50" holds only for ~500-step episodes, docs/DESIGN.md §6)."""
+    """Replay capacity in transitions (Table 1's 25,600: about 180 episodes of the ~140-step mean
+    training episode of laptop runs; the text's "about 50" holds only for ~500-step episodes,
+    docs/DESIGN.md §6)."""
     depth_dtype: str = "uint8"
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""
@@ -377,11 +378,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "laptop": _LAPTOP,
     # The user's design card: "a replay buffer sized to about 50 episodes is sampled 200 updates per
-    # episode". 50 episodes become a capacity through the mean episode length of laptop runs,
-    # ~100 steps (progress.csv's train/length once the curriculum is done): 50 × 100 = 5,000.
+    # episode". 50 episodes become a capacity through the mean training episode of laptop runs once
+    # the curriculum is done (progress.csv's train/length: 126 and 149 steps in the laptop grid's
+    # SAC_FAE and SAC_CNN seed-0 runs, results/table2_laptop/*_seed0/progress.csv): 50 × 140 = 7,000.
     "laptop-card": {
         **_LAPTOP,
-        "replay.capacity": 5_000,
+        "replay.capacity": 7_000,
         "optim.updates_per_episode": 200,
         "optim.max_updates_per_round": 1_600,
     },

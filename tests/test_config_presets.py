@@ -133,6 +133,6 @@ def test_the_card_schedule_preset_is_the_laptop_preset_with_its_replay_and_updat
               for key in laptop[section] if laptop[section][key] != card[section][key]}
     assert differ == {"replay.capacity", "optim.updates_per_episode", "optim.max_updates_per_round"}
     cfg = make_config("laptop-card")
-    assert cfg.replay.capacity == 5_000 and cfg.optim.updates_per_episode == 200
+    assert cfg.replay.capacity == 7_000 and cfg.optim.updates_per_episode == 200
     # a whole round of finished episodes gets its 200 updates each (4 per round)
     assert cfg.optim.max_updates_per_round >= cfg.collect.episodes_per_round * cfg.optim.updates_per_episode
