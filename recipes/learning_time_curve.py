@@ -4,7 +4,8 @@ For each run folder (its ``progress.csv``, ``config.json`` and, once finished, `
 the validation success rate of every periodic evaluation (``train.eval_episodes`` seeded medium
 episodes) against the run's wall-clock time, and, where the run finished, its closing comparison
 (the kept policy and the blind goal-seeking controller on the same 100 held-out episodes, with
-their 95 % intervals) drawn at the run's end. Writes ``learning_time_curve.csv`` and
+their 95 % intervals) drawn at the run's end. Writes ``learning_time_curve.csv`` (the
+validations), ``learning_time_curve_final.csv`` (the closing comparisons) and
 ``learning_time_curve.png`` into ``--output``.
 
     python recipes/learning_time_curve.py runs/seed0 runs/seed1 runs/seed2 --output docs/
@@ -26,6 +27,7 @@ from sacfae.cli import Parser, check_output_path  # noqa: E402
 from sacfae.run_log import read_csv  # noqa: E402
 
 COLUMNS = ("run", "seed", "episodes", "elapsed_s", "eval_success_rate", "eval_episodes")
+FINAL_COLUMNS = ("run", "seed", "elapsed_s", "policy", "success_rate", "low", "high")
 
 
 def run_rows(folder: Path) -> tuple[list[dict], dict | None, dict]:
@@ -55,7 +57,7 @@ def main(argv=None) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    table = []
+    table, finals = [], []
     for i, folder in enumerate(args.runs):
         rows, summary, config = run_rows(folder)
         table += rows
@@ -68,6 +70,9 @@ def main(argv=None) -> int:
             end = summary["counters"]["elapsed_s"] / 60
             for name, marker in (("learned", "D"), ("blind", "x")):
                 sr = final[name]["SR"]
+                finals.append({"run": folder.name, "seed": config["seed"], "elapsed_s": round(end * 60, 1),
+                               "policy": name, "success_rate": sr["value"], "low": round(sr["low"], 4),
+                               "high": round(sr["high"], 4)})
                 ax.errorbar([end], [sr["value"]], yerr=[[sr["value"] - sr["low"]], [sr["high"] - sr["value"]]],
                             fmt=marker, color=colour, capsize=3, markersize=7,
                             label=f"seed {config['seed']}: {'kept policy' if name == 'learned' else 'blind'}, "
@@ -92,7 +97,12 @@ def main(argv=None) -> int:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(table)
-    print(f"wrote {path} and {png}")
+    final_path = args.output / "learning_time_curve_final.csv"
+    with open(final_path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FINAL_COLUMNS)
+        writer.writeheader()
+        writer.writerows(finals)
+    print(f"wrote {path}, {final_path} and {png}")
     return 0
 
 

@@ -33,6 +33,10 @@ def test_curve_rows_are_the_evaluations_of_every_run(tmp_path):
         rows = list(csv.DictReader(f))
     assert [(r["run"], r["episodes"], r["eval_success_rate"]) for r in rows] == [
         ("a", "50", "0.25"), ("a", "100", "0.5"), ("b", "50", "0.25"), ("b", "100", "0.5")]
+    with open(tmp_path / "out" / "learning_time_curve_final.csv") as f:
+        finals = list(csv.DictReader(f))  # only the finished run has a closing comparison
+    assert [(r["run"], r["policy"], r["success_rate"], r["elapsed_s"]) for r in finals] == [
+        ("a", "learned", "0.45", "260.0"), ("a", "blind", "0.13", "260.0")]
     assert (tmp_path / "out" / "learning_time_curve.png").stat().st_size > 10_000
 
 
