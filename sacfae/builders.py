@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from tensordict.nn import TensorDictSequential
@@ -24,10 +25,12 @@ from torchrl.data import Bounded
 
 from . import loss as loss_lib
 from . import replay as replay_lib
-from .collect import BatchCollector, Collector
 from .config import Config
 from .modules import factories as module_factories
 from .modules.heads import make_actor, make_critic
+
+if TYPE_CHECKING:  # the collectors import the env stack (Warp): only build_collector loads them
+    from .collect import Collector
 
 LATENT, LATENT_DETACHED = "latent", "latent_detached"
 
@@ -144,7 +147,7 @@ def build_replay(cfg: Config, device):
 
 
 def build_collector(cfg: Config, env, policy, replay, *, transitions_done: int = 0,
-                    seed: int | None = None) -> Collector:
+                    seed: int | None = None) -> "Collector":
     """The :class:`~sacfae.collect.Collector` of ``cfg.collect.backend``: the local loop over
     ``env`` (``"local"``), or ``cfg.collect.workers`` Ray workers with envs of their own (``"ray"``).
 
@@ -163,6 +166,8 @@ def build_collector(cfg: Config, env, policy, replay, *, transitions_done: int =
         collector = RayBatchCollector(seeded, env, policy, replay,
                                       max(0, cfg.optim.init_random_steps - transitions_done))
     else:
+        from .collect import BatchCollector
+
         collector = BatchCollector(env, policy, replay, cfg.optim.init_random_steps)
     collector.total_transitions = transitions_done
     return collector

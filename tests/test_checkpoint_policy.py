@@ -41,9 +41,12 @@ def test_load_policy_in_a_fresh_process_gives_the_same_action(tmp_path):
         "p = load_policy(sys.argv[1])\n"
         "x = torch.load(sys.argv[1] + '/inputs.pt')\n"
         "torch.save(p.act(x['depth'], x['state']), sys.argv[1] + '/actions.pt')\n"
+        "open(sys.argv[1] + '/warp_loaded.txt', 'w').write(str('warp' in sys.modules))\n"
     )
     subprocess.run([sys.executable, "-c", code, str(tmp_path)], check=True, timeout=120)
     got = torch.load(tmp_path / "actions.pt")
+    # a policy needs no simulator: loading and acting import no Warp (the env stack stays unloaded)
+    assert (tmp_path / "warp_loaded.txt").read_text() == "False"
     assert got.shape == (5, 4) and bool((got.abs() <= 1).all())
     torch.testing.assert_close(got, expected, rtol=0, atol=1e-6)
     # deterministic: same input, same action; stochastic mode differs
