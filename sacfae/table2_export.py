@@ -57,6 +57,7 @@ from .metrics import SUCCESS_RADIUS, spl_per_episode
 from .modules.factories import ENCODERS
 from .plotting import pyplot
 from .report import read_metrics
+from .run_log import read_csv
 from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
@@ -583,6 +584,15 @@ def _portable(text: str, grid: Path) -> str:
     return text
 
 
+def _stale_summary(run: Path) -> bool:
+    """A ``summary.json`` left by an earlier stop of a training that has gone on since (its log
+    has more episodes than the summary counts): not exported, so no file says the run ended there."""
+    counted = json.loads((run / "summary.json").read_text()).get("counters", {}).get("episodes", 0)
+    log = run / "progress.csv"
+    logged = [float(r["train/episodes"]) for r in read_csv(log) if "train/episodes" in r] if log.is_file() else []
+    return bool(logged) and max(logged) > float(counted)
+
+
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:
     """Write every file of the module docstring under ``output``; returns them by name."""
     grid, output = Path(grid), Path(output)
@@ -602,7 +612,7 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         dest = output / run.name
         dest.mkdir(exist_ok=True)
         for name in ("summary.json", "progress.csv", "config.json"):
-            if (run / name).is_file():
+            if (run / name).is_file() and not (name == "summary.json" and _stale_summary(run)):
                 (dest / name).write_text(_portable((run / name).read_text(), grid))
     (output / "commands.txt").write_text(_portable(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"

@@ -155,3 +155,18 @@ def test_each_trainings_summary_is_exported(grid):
     for run in runs:
         exported = json.loads((results / run.name / "summary.json").read_text())
         assert exported["counters"] == json.loads((run / "summary.json").read_text())["counters"]
+
+
+def test_a_summary_left_by_an_earlier_stop_is_not_exported(tmp_path):
+    """A training stopped (summary.json written), then resumed and still under way: its log has
+    gone on, so its old summary would say the run ended at the stop. Only a current one counts."""
+    from sacfae.table2_export import _stale_summary
+
+    run = tmp_path / "vit_seed0"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps({"counters": {"episodes": 45}, "interrupted": True}))
+    (run / "progress.csv").write_text("train/episodes,train/return\n40,1.0\n45,2.0\n")
+    assert not _stale_summary(run)
+    with open(run / "progress.csv", "a") as f:
+        f.write("223,5.0\n")
+    assert _stale_summary(run)
