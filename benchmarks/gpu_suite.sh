@@ -11,7 +11,7 @@ python3 -c "import torch, warp; print('torch', torch.__version__, 'warp', warp._
 for p in $parts; do
   echo "=== $p $(date -u +%T)"
   case $p in
-    tests)   timeout 200 python3 -m pytest -q -m gpu -p no:cacheprovider 2>&1 | tee "$out/gpu_tests.log" | tail -15 ;;
+    tests)   timeout 200 python3 -m pytest -q -m gpu -n 0 -p no:cacheprovider 2>&1 | tee "$out/gpu_tests.log" | tail -15 ;;
     render)  timeout 300 python3 recipes/bench_render.py --device cuda --num-envs 1,256,1024,4096 \
                --csv "$out/bench_render.csv" 2>&1 | tee "$out/bench_render.log" ;;
     env)     timeout 200 python3 recipes/bench_env.py --device cuda --sizes 256 1024 4096 --steps 100 --accel bins bvh \

@@ -1,4 +1,4 @@
-"""Slow: the presets learn (run: pytest -m slow). The ``quick`` preset reaches the goal in an
+"""Slow: the presets learn (run: pytest -m slow -n 0). The ``quick`` preset reaches the goal in an
 empty field; the ``laptop`` preset, the main job, crosses the medium forest better than blind flight.
 
 quick, loose thresholds: at some periodic greedy evaluation at least half the episodes reach the
