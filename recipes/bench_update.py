@@ -71,9 +71,10 @@ def fake_transitions(n: int, specs, device):
 
 
 def measure(preset: str, variant: str, device: str, batch_size: int | None, repeats: int, warmup: int,
-            clock: str, overrides: dict) -> dict:
+            clock: str, overrides: dict, profile: int = 0) -> dict:
     """Updates/s of one variant. Uses only builders every sacfae version since 0.2 has, so that a
-    baseline checkout runs the same function (``variant="trainer"``: its trainer's update)."""
+    baseline checkout runs the same function (``variant="trainer"``: its trainer's update).
+    ``profile > 0``: then that many more updates under the PyTorch profiler (:func:`op_profile`)."""
     import torch
 
     from sacfae.builders import (build_agent, build_env, build_loss, build_optimizer, build_replay,
@@ -122,16 +123,68 @@ def measure(preset: str, variant: str, device: str, batch_size: int | None, repe
     if dev.type == "cuda":
         torch.cuda.synchronize()
     rate = repeats / (tick() - start)
-    return {"variant": variant, "updates_per_s": rate, "batch_size": cfg.optim.batch_size,
-            "samples_per_s": rate * cfg.optim.batch_size, "threads": torch.get_num_threads(),
-            "depth_shape": list(specs.depth_shape), "clock": clock}
+    result = {"variant": variant, "updates_per_s": rate, "batch_size": cfg.optim.batch_size,
+              "samples_per_s": rate * cfg.optim.batch_size, "threads": torch.get_num_threads(),
+              "depth_shape": list(specs.depth_shape), "clock": clock}
+    if profile:
+        result["profile"] = op_profile(update, profile, cuda=dev.type == "cuda")
+    return result
+
+
+OP_GROUPS = {
+    "convolution": ("conv", "mkldnn_convolution", "convolution_backward", "slow_conv"),
+    "matrix product": ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "aten::matmul"),
+    "copy": ("aten::copy_", "aten::clone", "aten::contiguous"),
+    "batch norm": ("batch_norm",),
+    "optimizer": ("Optimizer.", "_fused_adam"),
+}
+"""Op-name fragments of the groups that :func:`op_profile` sums (the first group that matches)."""
+
+
+def op_profile(update, n: int, *, cuda: bool) -> dict:
+    """Self time by op over ``n`` updates under ``torch.profiler``, per update: the top ops, the
+    share of each :data:`OP_GROUPS` group, the aten ops per update, and the 2-D convolutions'
+    forward multiply-adds and rate (the profiler's FLOP count of ``aten::conv2d`` over its total
+    time; it counts no transposed convolutions, so a decoder's are outside the figure). Times are
+    the profiler's wall times: on a shared machine the shares hold, the rate is a lower bound.
+    On CUDA they are host times."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], with_flops=True) as prof:
+        for _ in range(n):
+            update()
+    events = [e for e in prof.key_averages() if not e.key.startswith("ProfilerStep")]
+    total = sum(e.self_cpu_time_total for e in events) or 1.0
+    groups = dict.fromkeys(OP_GROUPS, 0.0)
+    for e in events:
+        for name, fragments in OP_GROUPS.items():
+            if any(f in e.key for f in fragments):
+                groups[name] += e.self_cpu_time_total
+                break
+    conv = [e for e in events if e.key == "aten::conv2d"]
+    conv_macs = sum(e.flops for e in conv) / 2
+    conv_us = sum(e.cpu_time_total for e in conv)
+    top = sorted(events, key=lambda e: -e.self_cpu_time_total)[:15]
+    return {
+        "updates": n,
+        "self_ms_per_update": total / n / 1e3,
+        "aten_ops_per_update": sum(e.count for e in events if e.key.startswith("aten::")) / n,
+        "group_share": {k: v / total for k, v in groups.items()},
+        "top_ops": [{"op": e.key, "share": e.self_cpu_time_total / total,
+                     "self_ms_per_update": e.self_cpu_time_total / n / 1e3, "calls_per_update": e.count / n}
+                    for e in top],
+        "conv2d_macs_per_update": conv_macs / n,
+        "conv2d_gmacs_per_s": conv_macs / conv_us / 1e3 if conv_us else None,
+        "host_times": cuda,
+    }
 
 
 def _worker(args) -> None:
     """One measurement in this process; prints its JSON (what the parent reads)."""
     try:
         result = measure(args.preset, args.worker, args.device, args.batch_size, args.repeats, args.warmup,
-                         args.clock, dict(s.split("=", 1) for s in args.set))
+                         args.clock, dict(s.split("=", 1) for s in args.set), **(
+                             {"profile": args.profile} if args.profile else {}))
     except Exception as err:  # the parent reports it
         result = {"variant": args.worker, "error": f"{type(err).__name__}: {str(err)[:300]}"}
         if args.traceback:
@@ -155,9 +208,11 @@ def _checkout() -> dict:
     return {"commit": commit, "dirty": dirty}
 
 
-def _run(python: str, variant: str, args) -> dict:
+def _run(python: str, variant: str, args, profile: int = 0) -> dict:
     argv = [python, os.path.abspath(__file__), "--worker", variant, "--preset", args.preset, "--device", args.device,
             "--repeats", str(args.repeats), "--warmup", str(args.warmup), "--clock", args.clock]
+    if profile:
+        argv += ["--profile", str(profile)]
     if args.batch_size:
         argv += ["--batch-size", str(args.batch_size)]
     for s in args.set:
@@ -191,6 +246,9 @@ def main(argv=None) -> dict:
                         help="process CPU time (CPU default) or wall time (CUDA default)")
     parser.add_argument("--json", default=None, help="also write the summary to this file")
     parser.add_argument("--traceback", action="store_true", help="print the traceback of a variant that fails")
+    parser.add_argument("--profile", type=int, default=0, metavar="N",
+                        help="also profile N updates of each variant of this checkout in the first round "
+                             "(torch.profiler: self time by op, op groups, forward convolution rate)")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     cuda = args.device.startswith("cuda")
@@ -205,6 +263,8 @@ def main(argv=None) -> dict:
             parser.error(f"unknown variant {v!r}; accepted: {', '.join(VARIANTS)}, all")
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    if args.profile < 0:
+        parser.error(f"--profile must be >= 0 (0: no profile), got {args.profile}")
     runs = [(sys.executable, v) for v in variants if not ("cudagraph" in v and not cuda)]
     for v in variants:
         if "cudagraph" in v and not cuda:
@@ -215,7 +275,8 @@ def main(argv=None) -> dict:
     for r in range(args.rounds):
         for python, variant in runs:
             name = f"baseline-{variant}" if python == args.baseline_python else variant
-            res = _run(python, variant, args)
+            baseline = python == args.baseline_python
+            res = _run(python, variant, args, profile=args.profile if r == 0 and not baseline else 0)
             results.setdefault(name, []).append(res)
             if "error" in res:
                 print(f"round {r + 1} {name:24s} FAILED: {res['error']}", flush=True)
@@ -223,8 +284,10 @@ def main(argv=None) -> dict:
                 print(f"round {r + 1} {name:24s} {args.preset} batch {res['batch_size']:4d} on {args.device} "
                       f"({res['threads']} thread(s), {res['clock']} time): {res['updates_per_s']:8.2f} updates/s, "
                       f"{res['samples_per_s']:9.1f} samples/s", flush=True)
+                if "profile" in res:
+                    _print_profile(res["profile"])
     summary = {"preset": args.preset, "device": args.device, "repeats": args.repeats, "rounds": args.rounds,
-               "clock": args.clock, "overrides": args.set, "measurements": results, "median": {}}
+               "clock": args.clock, "loadavg_1min_at_end": os.getloadavg()[0], "cpus": os.cpu_count(), "overrides": args.set, "measurements": results, "median": {}}
     for name, rs in results.items():
         ok = [x for x in rs if "error" not in x]
         if ok:
@@ -252,6 +315,15 @@ def main(argv=None) -> dict:
         with open(args.json, "w") as f:
             json.dump(summary, f, indent=2)
     return summary
+
+
+def _print_profile(p: dict) -> None:
+    shares = ", ".join(f"{k} {v:.0%}" for k, v in p["group_share"].items())
+    rate = p["conv2d_gmacs_per_s"]
+    print(f"    profile of {p['updates']} updates: {p['self_ms_per_update']:.1f} ms self time and "
+          f"{p['aten_ops_per_update']:.0f} aten ops per update; {shares}; conv2d forward "
+          f"{p['conv2d_macs_per_update'] / 1e6:.1f} M multiply-adds per update"
+          + (f" at {rate:.1f} G/s" if rate else ""), flush=True)
 
 
 if __name__ == "__main__":
