@@ -36,6 +36,8 @@ a chain of imports. ``tests/test_layering.py`` checks both on the source, lazy i
     table2.py      the Table 2 reproduction pipeline; table2_stages.py its stages (resume,
                    provenance), table2_ray.py its Ray grid, table2_stats.py the seed-and-episode
                    bootstrap and verdicts, table2_export.py the result files
+    settings_compare.py  two training settings (presets, overrides) on the same seeds and
+                   episodes: the paired SR difference and each training's cost
     quiet.py       how loud the libraries are (TorchRL, Warp, Ray's init options)
     planners/      the EGO-Planner-style map-based baseline (occupancy, search, B-spline optimisation)
     cli.py         the command lines ``sacfae-train`` and ``sacfae-evaluate``

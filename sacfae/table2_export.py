@@ -62,7 +62,7 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "discover", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
+__all__ = ["Row", "load_row", "discover", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
            "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
@@ -131,6 +131,14 @@ def _reference_label(name: str) -> tuple[str, str]:
     return family, base + (f" ({', '.join(parts)})" if parts else "")
 
 
+def load_row(folder: Path) -> Row:
+    """One evaluation folder (``metrics.json`` + ``episodes.csv``) as a :class:`Row` without its
+    family, seed or label (:func:`discover` names them from the folder)."""
+    folder = Path(folder)
+    _, metrics, config = read_metrics(folder)
+    return Row(folder, "", metrics=metrics, config=config, episodes=_read_episodes(folder / "episodes.csv"))
+
+
 def discover(grid: Path) -> list[Row]:
     """Every evaluation row of a grid folder (``eval_*`` with a ``metrics.json`` and an
     ``episodes.csv``): learned rows in :data:`ENCODERS` order then by seed, then reference rows."""
@@ -138,8 +146,7 @@ def discover(grid: Path) -> list[Row]:
     for folder in sorted(Path(grid).glob("eval_*")):
         if not ((folder / "metrics.json").is_file() and (folder / "episodes.csv").is_file()):
             continue
-        _, metrics, config = read_metrics(folder)
-        row = Row(folder, "", metrics=metrics, config=config, episodes=_read_episodes(folder / "episodes.csv"))
+        row = load_row(folder)
         m = _LEARNED.match(folder.name)
         if m and m["encoder"] in ENCODERS:
             row.family, row.seed = m["encoder"], int(m["seed"])
@@ -182,7 +189,8 @@ def _values(row: Row, scene: str, column: str) -> np.ndarray:
     raise KeyError(column)
 
 
-def _paired(a: Row, b: Row, scene: str) -> bool:
+def same_episodes(a: Row, b: Row, scene: str) -> bool:
+    """Whether rows ``a`` and ``b`` flew the same episodes of ``scene`` (index, env seed and slot)."""
     ea, eb = a.episodes.get(scene), b.episodes.get(scene)
     if ea is None or eb is None or len(ea["episode"]) != len(eb["episode"]):
         return False
@@ -212,7 +220,7 @@ class Method:
         return [s for s in SCENES if s in common] + sorted(common - set(SCENES))
 
     def paired(self, scene: str) -> bool:
-        return all(_paired(self.rows[0], r, scene) for r in self.rows[1:])
+        return all(same_episodes(self.rows[0], r, scene) for r in self.rows[1:])
 
 
 def methods(rows: Sequence[Row]) -> list[Method]:
@@ -322,7 +330,7 @@ def claims(rows: Sequence[Row], resamples: int = 10_000) -> list[dict]:
             if s not in other.scenes():
                 out.append({**claim, "verdict": "row missing for this scene"})
                 continue
-            if not (fae.paired(s) and other.paired(s) and _paired(fae.rows[0], other.rows[0], s)):
+            if not (fae.paired(s) and other.paired(s) and same_episodes(fae.rows[0], other.rows[0], s)):
                 out.append({**claim, "verdict": "not comparable: the rows flew different episodes"})
                 continue
             d = paired_difference(fae.matrix(s), other.matrix(s), resamples=resamples)

@@ -1,0 +1,124 @@
+"""Two training settings compared on the same training seeds and the same evaluation episodes: the
+success-rate difference per scene with a seed-and-episode 95 % interval, and what each setting's
+trainings cost (wall time, updates) and when their kept policy was found.
+
+A *setting* is one encoder's trainings in a grid folder of ``recipes/reproduce_table2.py`` (any
+preset, any ``--set``): ``<grid>/<encoder>_seed<S>/`` (the run: ``summary.json``, ``progress.csv``)
+and ``<grid>/eval_<encoder>_seed<S>/`` (its kept policy flown: ``metrics.json``, ``episodes.csv``).
+Two settings are comparable when both grids evaluated with the same ``--eval-seed``,
+``--eval-episodes`` and ``--num-envs``, so that episode ``i`` of a scene is the same forest, start
+and goal for every row; :func:`compare` checks that pairing and refuses rows that are not paired.
+
+The statistic is :func:`sacfae.table2_stats.paired_difference` (seeds resampled per setting, one
+episode resample shared by both); the verdict is "A ahead" when the interval lies above 0, "B
+ahead" when it lies below, else "not resolved". Every seed is reported, none picked.
+
+    python recipes/compare_settings.py --a runs/card --b runs/table2_laptop --encoder fae --seeds 0,1,2 \\
+        --names laptop-card,laptop --output results/card_vs_laptop
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from .run_log import read_csv
+from .table2_export import Method, load_row, same_episodes
+from .table2_stats import RESAMPLES, bootstrap_metric, paired_difference
+from .tables import SCENES
+
+__all__ = ["load_setting", "compare", "markdown", "VERDICTS"]
+
+VERDICTS = ("A ahead", "B ahead", "not resolved")
+
+
+def _run_cost(run: Path) -> dict:
+    """Counters of a training folder and the validation that chose its kept policy."""
+    out: dict = {"run": run.name}
+    summary = run / "summary.json"
+    if summary.is_file():
+        counters = json.loads(summary.read_text()).get("counters", {})
+        out.update({k: counters.get(k) for k in ("episodes", "updates", "env_steps", "elapsed_s")})
+    log = run / "progress.csv"
+    if log.is_file():
+        evals = [r for r in read_csv(log) if "eval/success_rate" in r]
+        out["validation"] = [{"episodes": r.get("train/episodes"), "elapsed_s": r.get("time/elapsed_s"),
+                              "updates": r.get("train/updates"), "success_rate": r["eval/success_rate"]}
+                             for r in evals]
+        if evals:
+            best = max(evals, key=lambda r: (r["eval/success_rate"], r.get("eval/return", float("-inf"))))
+            out["kept"] = {"episodes": best.get("train/episodes"), "elapsed_s": best.get("time/elapsed_s"),
+                           "validation_success_rate": best["eval/success_rate"]}
+    return out
+
+
+def load_setting(grid: Path, encoder: str, seeds: Sequence[int], name: str) -> tuple[Method, list[dict]]:
+    """The evaluation rows and training costs of ``encoder``'s ``seeds`` in ``grid``."""
+    grid = Path(grid)
+    rows, costs = [], []
+    for s in seeds:
+        folder = grid / f"eval_{encoder}_seed{s}"
+        if not ((folder / "metrics.json").is_file() and (folder / "episodes.csv").is_file()):
+            raise FileNotFoundError(f"{name}: {folder} has no metrics.json and episodes.csv "
+                                    f"(seed {s} not evaluated yet?)")
+        row = load_row(folder)
+        row.family, row.seed, row.label = encoder, s, f"{name} seed {s}"
+        rows.append(row)
+        costs.append({"seed": s, **_run_cost(grid / f"{encoder}_seed{s}")})
+    return Method(name, name, encoder, rows), costs
+
+
+def _verdict(low: float, high: float) -> str:
+    return VERDICTS[0] if low > 0 else VERDICTS[1] if high < 0 else VERDICTS[2]
+
+
+def compare(a: Method, b: Method, resamples: int = RESAMPLES) -> list[dict]:
+    """Per scene both settings flew: each one's SR and average speed (mean over seeds, per seed,
+    95 % interval) and the SR difference A - B with its interval and verdict."""
+    out = []
+    for scene in [s for s in a.scenes() if s in b.scenes()]:
+        if not (a.paired(scene) and b.paired(scene) and same_episodes(a.rows[0], b.rows[0], scene)):
+            raise ValueError(f"{a.label} and {b.label} flew different episodes in {scene}: evaluate both with "
+                             "the same --eval-seed, --eval-episodes and --num-envs")
+        d = paired_difference(a.matrix(scene), b.matrix(scene), resamples=resamples)
+        item = {"scene": scene, **{k: d[k] for k in ("difference", "low", "high", "episodes")},
+                "verdict": _verdict(d["low"], d["high"])}
+        for key, m in (("a", a), ("b", b)):
+            item[key] = {c: bootstrap_metric(m.matrix(scene, c), c, resamples=resamples) for c in ("SR", "Avg")}
+        out.append(item)
+    return sorted(out, key=lambda x: SCENES.index(x["scene"]) if x["scene"] in SCENES else len(SCENES))
+
+
+def _f(m: dict) -> str:
+    return f"{m['value']:.2f} [{m['low']:.2f}, {m['high']:.2f}]"
+
+
+def markdown(names: Sequence[str], items: Sequence[dict], costs: Sequence[Sequence[dict]]) -> str:
+    """The comparison as a markdown page: per scene SRs, difference and verdict; then each run's cost."""
+    na, nb = names
+    lines = [f"# {na} (A) against {nb} (B)", "",
+             "Kept policies flown on the same episodes. SR: mean over the training seeds [95 % seed-and-episode "
+             "interval] (per seed in brackets after it); ΔSR = A − B with its paired interval "
+             "(`sacfae.settings_compare`); verdict: A ahead / B ahead when the interval excludes 0, else not "
+             "resolved.", "",
+             f"| scene | SR {na} | SR {nb} | ΔSR [95 %] | verdict | avg speed {na} / {nb} (m/s) |",
+             "|---|---|---|---|---|---|"]
+    for it in items:
+        sa, sb = it["a"]["SR"], it["b"]["SR"]
+        per = [", ".join(f"{v:.2f}" for v in x["per_seed"]) for x in (sa, sb)]
+        lines.append(f"| {it['scene']} | {_f(sa)} ({per[0]}) | {_f(sb)} ({per[1]}) | {it['difference']:+.2f} "
+                     f"[{it['low']:+.2f}, {it['high']:+.2f}] | **{it['verdict']}** | "
+                     f"{it['a']['Avg']['value']:.2f} / {it['b']['Avg']['value']:.2f} |")
+    lines += ["", "| setting | seed | episodes | updates | wall time (s) | kept at episode | kept's validation SR | "
+              "found after (s) |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for name, runs in zip(names, costs):
+        for c in runs:
+            kept = c.get("kept", {})
+
+            def cell(v, fmt="{:,.0f}"):
+                return "—" if v is None else fmt.format(v)
+            lines.append(f"| {name} | {c['seed']} | {cell(c.get('episodes'))} | {cell(c.get('updates'))} | "
+                         f"{cell(c.get('elapsed_s'))} | {cell(kept.get('episodes'))} | "
+                         f"{cell(kept.get('validation_success_rate'), '{:.2f}')} | {cell(kept.get('elapsed_s'))} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,81 @@
+"""sacfae.settings_compare and recipes/compare_settings.py: the paired SR difference of two settings,
+its verdict, the refusal of rows that flew other episodes, and the recipe's files and errors."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from recipe_loader import load_recipe
+from sacfae.settings_compare import compare
+from sacfae.table2_export import Method, Row
+
+ROWS = Path(__file__).resolve().parents[1] / "results" / "table2_laptop"
+
+
+def _row(seed, successes, episodes=100, shift=0):
+    eps = {}
+    idx = np.arange(episodes, dtype=float)
+    for scene, k in successes.items():
+        s = (idx < k).astype(float)
+        eps[scene] = {"episode": idx, "env_seed": idx // 10 + shift, "slot": idx % 10, "success": s,
+                      "crash": 1 - s, "timeout": 0 * s, "start_goal_distance": np.full(episodes, 20.0),
+                      "path_length": np.full(episodes, 25.0), "flight_time": np.full(episodes, 10.0),
+                      "max_speed": np.full(episodes, 3.0)}
+    return Row(Path(f"eval_fae_seed{seed}"), "fae", seed, episodes=eps)
+
+
+def test_a_clear_difference_is_resolved_and_a_tie_is_not():
+    a = Method("a", "A", "fae", [_row(s, {"simple": 90, "medium": 60}) for s in range(3)])
+    b = Method("b", "B", "fae", [_row(s, {"simple": 90, "medium": 30}) for s in range(3)])
+    by = {x["scene"]: x for x in compare(a, b, resamples=1000)}
+    assert by["medium"]["difference"] == pytest.approx(0.30) and by["medium"]["verdict"] == "A ahead"
+    assert by["medium"]["a"]["SR"]["per_seed"] == [0.6, 0.6, 0.6]
+    assert by["simple"]["difference"] == 0 and by["simple"]["verdict"] == "not resolved"
+    assert [x["scene"] for x in compare(a, b, resamples=200)] == ["simple", "medium"]  # Table 2's order
+    swapped = {x["scene"]: x for x in compare(b, a, resamples=1000)}
+    assert swapped["medium"]["verdict"] == "B ahead"
+
+
+def test_rows_that_flew_other_episodes_are_refused():
+    a = Method("a", "A", "fae", [_row(0, {"medium": 60})])
+    b = Method("b", "B", "fae", [_row(0, {"medium": 30}, shift=1)])
+    with pytest.raises(ValueError, match="flew different episodes in medium"):
+        compare(a, b, resamples=200)
+
+
+def _grid(root, rows):
+    """A grid folder whose eval_fae_seed<S> are copies of committed evaluation rows."""
+    for seed, source in enumerate(rows):
+        shutil.copytree(ROWS / source, root / f"eval_fae_seed{seed}")
+    return root
+
+
+def test_recipe_writes_the_comparison(tmp_path):
+    recipe = load_recipe("compare_settings")
+    a = _grid(tmp_path / "a", ["eval_rae_seed0"])
+    b = _grid(tmp_path / "b", ["eval_fae_seed0"])
+    out = recipe.main(["--a", str(a), "--b", str(b), "--seeds", "0", "--names", "x,y", "--resamples", "500",
+                       "--output", str(tmp_path / "out")])
+    result = json.loads((out / "comparison.json").read_text())
+    complex_ = next(x for x in result["scenes"] if x["scene"] == "complex")
+    assert complex_["difference"] == pytest.approx(0.39 - 0.22)  # the committed rows' SRs
+    assert (out / "a" / "eval_fae_seed0" / "episodes.csv").is_file()
+    assert str(tmp_path) not in (out / "comparison.json").read_text()
+    assert "| complex |" in (out / "comparison.md").read_text()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "0,0"], "distinct"),
+    (["--names", "one"], "two comma-separated names"),
+    (["--seeds", "1"], "seed 1 not evaluated"),
+])
+def test_recipe_refuses_bad_input(tmp_path, capsys, argv, message):
+    recipe = load_recipe("compare_settings")
+    a = _grid(tmp_path / "a", ["eval_rae_seed0"])
+    with pytest.raises(SystemExit) as err:
+        recipe.main(["--a", str(a), "--b", str(a), "--output", str(tmp_path / "out"), *argv])
+    assert err.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
