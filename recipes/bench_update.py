@@ -145,12 +145,14 @@ def op_profile(update, n: int, *, cuda: bool) -> dict:
     """Self time by op over ``n`` updates under ``torch.profiler``, per update: the top ops, the
     share of each :data:`OP_GROUPS` group, the aten ops per update, and the 2-D convolutions'
     forward multiply-adds and rate (the profiler's FLOP count of ``aten::conv2d`` over its total
-    time; it counts no transposed convolutions, so a decoder's are outside the figure). Times are
-    the profiler's wall times: on a shared machine the shares hold, the rate is a lower bound.
-    On CUDA they are host times."""
+    time; it counts no transposed convolutions, so a decoder's are outside the figure), and the
+    copies with the largest self time by input shape (which tensors they move). Times are the
+    profiler's wall times: on a shared machine the shares hold, the rate is a lower bound. On
+    CUDA they are host times, and no rate is given. The "convolution" group holds the kernels
+    and their dispatch wrappers (``aten::_convolution``)."""
     from torch.profiler import ProfilerActivity, profile
 
-    with profile(activities=[ProfilerActivity.CPU], with_flops=True) as prof:
+    with profile(activities=[ProfilerActivity.CPU], with_flops=True, record_shapes=True) as prof:
         for _ in range(n):
             update()
     events = [e for e in prof.key_averages() if not e.key.startswith("ProfilerStep")]
@@ -165,6 +167,8 @@ def op_profile(update, n: int, *, cuda: bool) -> dict:
     conv_macs = sum(e.flops for e in conv) / 2
     conv_us = sum(e.cpu_time_total for e in conv)
     top = sorted(events, key=lambda e: -e.self_cpu_time_total)[:15]
+    copies = sorted((e for e in prof.key_averages(group_by_input_shape=True) if e.key == "aten::copy_"),
+                    key=lambda e: -e.self_cpu_time_total)[:6]
     return {
         "updates": n,
         "self_ms_per_update": total / n / 1e3,
@@ -173,8 +177,11 @@ def op_profile(update, n: int, *, cuda: bool) -> dict:
         "top_ops": [{"op": e.key, "share": e.self_cpu_time_total / total,
                      "self_ms_per_update": e.self_cpu_time_total / n / 1e3, "calls_per_update": e.count / n}
                     for e in top],
+        "top_copies": [{"shapes": str(e.input_shapes), "share": e.self_cpu_time_total / total,
+                        "calls_per_update": e.count / n} for e in copies],
         "conv2d_macs_per_update": conv_macs / n,
-        "conv2d_gmacs_per_s": conv_macs / conv_us / 1e3 if conv_us else None,
+        # On CUDA the profiler's times are host launch times: a rate from them means nothing.
+        "conv2d_gmacs_per_s": conv_macs / conv_us / 1e3 if conv_us and not cuda else None,
         "host_times": cuda,
     }
 

@@ -45,14 +45,21 @@ def main(argv=None) -> Path:
     p.add_argument("--output", type=Path, required=True, help="folder for comparison.md/json and the rows' files")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --output folder")
     args = p.parse_args(argv)
-    names = args.names.split(",")
-    if len(names) != 2 or not all(n.strip() for n in names):
-        p.error(f"--names {args.names!r}: expected two comma-separated names, e.g. laptop-card,laptop")
+    names = [n.strip() for n in args.names.split(",")]
+    if len(names) != 2 or not all(names) or names[0] == names[1]:
+        p.error(f"--names {args.names!r}: expected two different comma-separated names, e.g. laptop-card,laptop")
     if args.resamples < 100:
         p.error(f"--resamples {args.resamples}: must be >= 100")
     for flag, grid in (("--a", args.a), ("--b", args.b)):
         if not grid.is_dir():
             p.error(f"{flag} {grid}: no such folder")
+    out = args.output.resolve()
+    for flag, grid in (("--a", args.a), ("--b", args.b)):
+        g = grid.resolve()
+        if out == g or g in out.parents or out in g.parents:
+            p.error(f"--output {args.output} overlaps {flag} {grid}; write the comparison elsewhere")
+    if args.output.exists() and not args.output.is_dir():
+        p.error(f"--output {args.output} is a file; give a folder")
     if args.output.exists() and not args.overwrite:
         p.error(f"--output {args.output} exists; pass --overwrite to replace it")
     try:
@@ -61,6 +68,8 @@ def main(argv=None) -> Path:
         items = compare(a, b, resamples=args.resamples)
     except (FileNotFoundError, ValueError) as err:
         p.error(str(err))
+    except (KeyError, json.JSONDecodeError) as err:
+        p.error(f"an evaluation row's metrics.json or episodes.csv is malformed ({type(err).__name__}: {err})")
     if args.output.exists():
         shutil.rmtree(args.output)
     for key, method, grid in (("a", a, args.a), ("b", b, args.b)):

@@ -24,20 +24,41 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .run_log import read_csv
-from .table2_export import Method, load_row, same_episodes
+from .table2_export import Method, load_row, same_episodes, stale_summary
+from .table2_stages import provenance_path
 from .table2_stats import RESAMPLES, bootstrap_metric, paired_difference
 from .tables import SCENES
 
-__all__ = ["load_setting", "compare", "markdown", "VERDICTS"]
+__all__ = ["load_setting", "compare", "markdown", "flown_policy", "VERDICTS"]
 
 VERDICTS = ("A ahead", "B ahead", "not resolved")
 
 
-def _run_cost(run: Path) -> dict:
-    """Counters of a training folder and the validation that chose its kept policy."""
-    out: dict = {"run": run.name}
+def flown_policy(grid: Path, row: str) -> str | None:
+    """Which policy of its run an evaluation row flew, from the stage's recorded command
+    (``OUT/provenance/<row>.json``): ``"best"`` (``best_policy.pt``), ``"last"``
+    (``checkpoint.pt``), or ``None`` when no command was recorded."""
+    path = provenance_path(Path(grid) / row)
+    if not path.is_file():
+        return None
+    runs = json.loads(path.read_text()).get("runs", [])
+    argv = runs[-1].get("argv", []) if runs else []
+    for arg in argv:
+        name = Path(str(arg)).name
+        if name == "best_policy.pt":
+            return "best"
+        if name == "checkpoint.pt":
+            return "last"
+    return None
+
+
+def _run_cost(run: Path, policy: str | None) -> dict:
+    """Counters of a training folder (a summary left by an earlier stop is not read) and, for the
+    policy the row flew, the validation it was chosen at: the best one (success rate, then
+    return, the earliest of equals, as ``sacfae.trainer`` keeps it) or the last one."""
+    out: dict = {"run": run.name, "policy": policy}
     summary = run / "summary.json"
-    if summary.is_file():
+    if summary.is_file() and not stale_summary(run):
         counters = json.loads(summary.read_text()).get("counters", {})
         out.update({k: counters.get(k) for k in ("episodes", "updates", "env_steps", "elapsed_s")})
     log = run / "progress.csv"
@@ -46,10 +67,11 @@ def _run_cost(run: Path) -> dict:
         out["validation"] = [{"episodes": r.get("train/episodes"), "elapsed_s": r.get("time/elapsed_s"),
                               "updates": r.get("train/updates"), "success_rate": r["eval/success_rate"]}
                              for r in evals]
-        if evals:
-            best = max(evals, key=lambda r: (r["eval/success_rate"], r.get("eval/return", float("-inf"))))
-            out["kept"] = {"episodes": best.get("train/episodes"), "elapsed_s": best.get("time/elapsed_s"),
-                           "validation_success_rate": best["eval/success_rate"]}
+        if evals and policy in ("best", "last"):
+            kept = (max(evals, key=lambda r: (r["eval/success_rate"], r.get("eval/return", float("-inf"))))
+                    if policy == "best" else evals[-1])
+            out["kept"] = {"episodes": kept.get("train/episodes"), "elapsed_s": kept.get("time/elapsed_s"),
+                           "validation_success_rate": kept["eval/success_rate"]}
     return out
 
 
@@ -60,13 +82,27 @@ def load_setting(grid: Path, encoder: str, seeds: Sequence[int], name: str) -> t
     for s in seeds:
         folder = grid / f"eval_{encoder}_seed{s}"
         if not ((folder / "metrics.json").is_file() and (folder / "episodes.csv").is_file()):
-            raise FileNotFoundError(f"{name}: {folder} has no metrics.json and episodes.csv "
+            raise FileNotFoundError(f"{name}: {folder} has no metrics.json or no episodes.csv "
                                     f"(seed {s} not evaluated yet?)")
         row = load_row(folder)
         row.family, row.seed, row.label = encoder, s, f"{name} seed {s}"
         rows.append(row)
-        costs.append({"seed": s, **_run_cost(grid / f"{encoder}_seed{s}")})
+        costs.append({"seed": s, **_run_cost(grid / f"{encoder}_seed{s}", flown_policy(grid, folder.name))})
     return Method(name, name, encoder, rows), costs
+
+
+EVAL_KEYS = ("seed", "episodes", "num_envs")
+"""The evaluation settings two rows must share (``metrics.json`` ``config``), beside the env's
+``task`` and ``forest`` (``nav_config``): otherwise episode ``i`` is not the same flight."""
+
+
+def _eval_mismatch(a, b) -> list[str]:
+    ca, cb = a.config, b.config
+    keys = [k for k in EVAL_KEYS if ca.get(k) != cb.get(k)]
+    for part in ("task", "forest"):
+        pa, pb = ca.get("nav_config", {}).get(part, {}), cb.get("nav_config", {}).get(part, {})
+        keys += [f"nav_config.{part}.{k}" for k in sorted(set(pa) | set(pb)) if pa.get(k) != pb.get(k)]
+    return keys
 
 
 def _verdict(low: float, high: float) -> str:
@@ -77,7 +113,16 @@ def compare(a: Method, b: Method, resamples: int = RESAMPLES) -> list[dict]:
     """Per scene both settings flew: each one's SR and average speed (mean over seeds, per seed,
     95 % interval) and the SR difference A - B with its interval and verdict."""
     out = []
-    for scene in [s for s in a.scenes() if s in b.scenes()]:
+    for ra in a.rows:
+        for rb in b.rows:
+            keys = _eval_mismatch(ra, rb)
+            if keys:
+                raise ValueError(f"{ra.label} and {rb.label} were evaluated in unlike settings ({', '.join(keys)}): "
+                                 "evaluate both with the same --eval-seed, --eval-episodes, --num-envs and env")
+    scenes = [s for s in a.scenes() if s in b.scenes()]
+    if not scenes:
+        raise ValueError(f"{a.label} flew {a.scenes()} and {b.label} {b.scenes()}: no scene in common")
+    for scene in scenes:
         if not (a.paired(scene) and b.paired(scene) and same_episodes(a.rows[0], b.rows[0], scene)):
             raise ValueError(f"{a.label} and {b.label} flew different episodes in {scene}: evaluate both with "
                              "the same --eval-seed, --eval-episodes and --num-envs")
@@ -110,8 +155,8 @@ def markdown(names: Sequence[str], items: Sequence[dict], costs: Sequence[Sequen
         lines.append(f"| {it['scene']} | {_f(sa)} ({per[0]}) | {_f(sb)} ({per[1]}) | {it['difference']:+.2f} "
                      f"[{it['low']:+.2f}, {it['high']:+.2f}] | **{it['verdict']}** | "
                      f"{it['a']['Avg']['value']:.2f} / {it['b']['Avg']['value']:.2f} |")
-    lines += ["", "| setting | seed | episodes | updates | wall time (s) | kept at episode | kept's validation SR | "
-              "found after (s) |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines += ["", "| setting | seed | episodes | updates | wall time (s) | policy flown | its validation at episode | "
+              "its validation SR | reached after (s) |", "|---|---:|---:|---:|---:|---|---:|---:|---:|"]
     for name, runs in zip(names, costs):
         for c in runs:
             kept = c.get("kept", {})
@@ -119,6 +164,6 @@ def markdown(names: Sequence[str], items: Sequence[dict], costs: Sequence[Sequen
             def cell(v, fmt="{:,.0f}"):
                 return "—" if v is None else fmt.format(v)
             lines.append(f"| {name} | {c['seed']} | {cell(c.get('episodes'))} | {cell(c.get('updates'))} | "
-                         f"{cell(c.get('elapsed_s'))} | {cell(kept.get('episodes'))} | "
+                         f"{cell(c.get('elapsed_s'))} | {c.get('policy') or 'not recorded'} | {cell(kept.get('episodes'))} | "
                          f"{cell(kept.get('validation_success_rate'), '{:.2f}')} | {cell(kept.get('elapsed_s'))} |")
     return "\n".join(lines) + "\n"

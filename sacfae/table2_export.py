@@ -33,6 +33,9 @@ What it writes into the output folder:
   EGO-style and FAST-style row; the RAE variant where present) and scene, the SR difference with
   its paired seed-and-episode 95 % interval and the verdict ("reproduced", "reversed", "not
   resolved at this scale"; ``sacfae.table2_stats``).
+- ``latency.md`` / ``latency.json`` (when the grid has latency rows): per planner row flown with a
+  latency and scene, its SR minus that of the same planner and camera without latency, paired on
+  the episodes, with interval and verdict (:func:`latency_effects`).
 
 Pairing: a claim is computed only when both rows flew the same episodes (the same env seed and
 slot for every episode index of the scene); otherwise it says so.
@@ -62,7 +65,7 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "latency_effects", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
            "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
@@ -361,6 +364,49 @@ def claims_markdown(items: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# -- latency --------------------------------------------------------------------------------------
+def latency_effects(rows: Sequence[Row], resamples: int = 10_000) -> list[dict]:
+    """Per planner row flown with a latency (``eval_<planner>[_<camera>]_latency<MS>ms``) and scene:
+    its SR minus that of the same planner and camera without latency, paired on the episodes, with
+    the interval and verdict of :func:`sacfae.table2_stats.paired_difference` ("latency costs SR"
+    when the interval lies below 0, "latency adds SR" above, else "not resolved")."""
+    by_name = {r.name: r for r in rows if not r.learned}
+    out = []
+    for r in rows:
+        m = _REFERENCE.match(r.name)
+        if r.learned or not m or not m["latency"]:
+            continue
+        base = by_name.get(r.name[: -len("_" + m["latency"])])
+        if base is None:
+            continue
+        for s in [x for x in SCENES if x in r.episodes and x in base.episodes]:
+            item = {"row": r.name, "label": r.label, "without": base.name, "scene": s}
+            if not same_episodes(r, base, s):
+                out.append({**item, "verdict": "not comparable: the rows flew different episodes"})
+                continue
+            d = paired_difference(_values(r, s, "SR")[None], _values(base, s, "SR")[None], resamples=resamples)
+            v = ("latency costs SR" if d["high"] < 0 else "latency adds SR" if d["low"] > 0 else "not resolved")
+            out.append({**item, **{k: d[k] for k in ("difference", "low", "high", "a", "b", "episodes")},
+                        "verdict": v})
+    return out
+
+
+def latency_markdown(items: Sequence[dict]) -> str:
+    lines = ["# What the planners' latency costs", "",
+             "SR of each planner row flown acting on frames as old as the given latency, minus the same planner and "
+             "camera without latency (the simulation waits while it plans), on the same episodes: paired episode "
+             "bootstrap 95 % interval (`sacfae.table2_stats`).", "",
+             _line(["Row", "Scene", "SR with / without", "ΔSR [95 %]", "episodes", "Verdict"]),
+             _line(["---", "---", "---:", "---:", "---:", "---"])]
+    for c in items:
+        if "difference" in c:
+            lines.append(_line([c["label"], c["scene"], f"{c['a']:.2f} / {c['b']:.2f}",
+                                _fmt(c["difference"], c["low"], c["high"]), str(c["episodes"]), c["verdict"]]))
+        else:
+            lines.append(_line([c["label"], c["scene"], "—", "—", "—", c["verdict"]]))
+    return "\n".join(lines) + "\n"
+
+
 # -- figures --------------------------------------------------------------------------------------
 def plot_sr(rows: Sequence[Row], path: Path, resamples: int = 10_000) -> Path:
     """SR with 95 % intervals per method and scene, per-seed dots, the paper's values as hollow
@@ -592,7 +638,7 @@ def _portable(text: str, grid: Path) -> str:
     return text
 
 
-def _stale_summary(run: Path) -> bool:
+def stale_summary(run: Path) -> bool:
     """A ``summary.json`` left by an earlier stop of a training that has gone on since (its log
     has more episodes than the summary counts): not exported, so no file says the run ended there."""
     counted = json.loads((run / "summary.json").read_text()).get("counters", {}).get("episodes", 0)
@@ -620,7 +666,7 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         dest = output / run.name
         dest.mkdir(exist_ok=True)
         for name in ("summary.json", "progress.csv", "config.json"):
-            if (run / name).is_file() and not (name == "summary.json" and _stale_summary(run)):
+            if (run / name).is_file() and not (name == "summary.json" and stale_summary(run)):
                 (dest / name).write_text(_portable((run / name).read_text(), grid))
     (output / "commands.txt").write_text(_portable(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
@@ -634,5 +680,10 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
     (output / "claims.md").write_text(claims_markdown(items))
     (output / "claims.json").write_text(json.dumps(items, indent=2) + "\n")
     written["claims"] = output / "claims.md"
+    latency = latency_effects(rows, resamples)
+    if latency:
+        (output / "latency.md").write_text(latency_markdown(latency))
+        (output / "latency.json").write_text(json.dumps(latency, indent=2) + "\n")
+        written["latency"] = output / "latency.md"
     print(f"exported {len(rows)} rows of {grid} to {output}: " + ", ".join(p.name for p in written.values()))
     return written

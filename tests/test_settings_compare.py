@@ -39,6 +39,14 @@ def test_a_clear_difference_is_resolved_and_a_tie_is_not():
     assert swapped["medium"]["verdict"] == "B ahead"
 
 
+def test_rows_evaluated_in_unlike_settings_are_refused():
+    a, b = _row(0, {"medium": 60}), _row(0, {"medium": 30})
+    a.config = {"seed": 0, "nav_config": {"forest": {"density": "medium"}}}
+    b.config = {"seed": 0, "nav_config": {"forest": {"density": "complex"}}}
+    with pytest.raises(ValueError, match=r"unlike settings \(nav_config.forest.density\)"):
+        compare(Method("a", "A", "fae", [a]), Method("b", "B", "fae", [b]), resamples=200)
+
+
 def test_rows_that_flew_other_episodes_are_refused():
     a = Method("a", "A", "fae", [_row(0, {"medium": 60})])
     b = Method("b", "B", "fae", [_row(0, {"medium": 30}, shift=1)])
@@ -63,13 +71,14 @@ def test_recipe_writes_the_comparison(tmp_path):
     complex_ = next(x for x in result["scenes"] if x["scene"] == "complex")
     assert complex_["difference"] == pytest.approx(0.39 - 0.22)  # the committed rows' SRs
     assert (out / "a" / "eval_fae_seed0" / "episodes.csv").is_file()
-    assert str(tmp_path) not in (out / "comparison.json").read_text()
+    assert "<a>" in result["command"] and str(tmp_path) not in (out / "comparison.json").read_text()
     assert "| complex |" in (out / "comparison.md").read_text()
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--seeds", "0,0"], "distinct"),
-    (["--names", "one"], "two comma-separated names"),
+    (["--names", "one"], "two different comma-separated names"),
+    (["--names", "x,x"], "two different comma-separated names"),
     (["--seeds", "1"], "seed 1 not evaluated"),
 ])
 def test_recipe_refuses_bad_input(tmp_path, capsys, argv, message):
@@ -79,3 +88,36 @@ def test_recipe_refuses_bad_input(tmp_path, capsys, argv, message):
         recipe.main(["--a", str(a), "--b", str(a), "--output", str(tmp_path / "out"), *argv])
     assert err.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_run_cost_names_the_policy_flown_and_its_validation(tmp_path):
+    from sacfae.settings_compare import _run_cost, flown_policy
+
+    grid = tmp_path / "g"
+    run = grid / "fae_seed0"
+    run.mkdir(parents=True)
+    (run / "progress.csv").write_text(
+        "train/episodes,time/elapsed_s,eval/success_rate,eval/return\n"
+        "50,100,0.2,1.0\n100,200,0.5,2.0\n150,300,0.5,3.0\n200,400,0.4,9.0\n")
+    (run / "summary.json").write_text(json.dumps({"counters": {"episodes": 200, "updates": 900, "elapsed_s": 401}}))
+    (grid / "provenance").mkdir()
+    (grid / "provenance" / "eval_fae_seed0.json").write_text(json.dumps(
+        {"runs": [{"argv": ["sacfae-evaluate", "--checkpoint", "x/fae_seed0/best_policy.pt"]}]}))
+    assert flown_policy(grid, "eval_fae_seed0") == "best" and flown_policy(grid, "eval_fae_seed1") is None
+    best = _run_cost(run, "best")
+    assert best["kept"] == {"episodes": 150, "elapsed_s": 300, "validation_success_rate": 0.5}  # SR, then return
+    assert best["updates"] == 900 and len(best["validation"]) == 4
+    assert _run_cost(run, "last")["kept"]["episodes"] == 200
+    assert "kept" not in _run_cost(run, None)
+    with open(run / "progress.csv", "a") as f:  # the run went on after that summary: not read
+        f.write("250,500,0.6,1.0\n")
+    assert "updates" not in _run_cost(run, "best")
+
+
+def test_recipe_refuses_an_output_inside_an_input(tmp_path, capsys):
+    recipe = load_recipe("compare_settings")
+    a = _grid(tmp_path / "a", ["eval_rae_seed0"])
+    with pytest.raises(SystemExit) as err:
+        recipe.main(["--a", str(a), "--b", str(a), "--seeds", "0", "--output", str(a / "cmp"), "--overwrite"])
+    assert err.value.code == 2 and "overlaps --a" in capsys.readouterr().err
+    assert (a / "eval_fae_seed0" / "episodes.csv").is_file() and not (a / "cmp").exists()

@@ -37,7 +37,7 @@ def test_export_writes_every_result_file(grid):
         for name in ("summary.json", "progress.csv", "config.json"):
             assert (results / run / name).is_file(), (run, name)
     for name in ("commands.txt", "comparison.md", "table2_sr.png", "table2_sr.csv", "fig6_training_return.png",
-                 "fig6_training_return.csv", "claims.md", "claims.json"):
+                 "fig6_training_return.csv", "claims.md", "claims.json", "latency.md", "latency.json"):
         assert (results / name).is_file(), name
     commands = (results / "commands.txt").read_text()
     assert "sacfae-train --preset smoke --encoder fae" in commands and "commit: " in commands
@@ -160,13 +160,28 @@ def test_each_trainings_summary_is_exported(grid):
 def test_a_summary_left_by_an_earlier_stop_is_not_exported(tmp_path):
     """A training stopped (summary.json written), then resumed and still under way: its log has
     gone on, so its old summary would say the run ended at the stop. Only a current one counts."""
-    from sacfae.table2_export import _stale_summary
+    from sacfae.table2_export import stale_summary
 
     run = tmp_path / "vit_seed0"
     run.mkdir()
     (run / "summary.json").write_text(json.dumps({"counters": {"episodes": 45}, "interrupted": True}))
     (run / "progress.csv").write_text("train/episodes,train/return\n40,1.0\n45,2.0\n")
-    assert not _stale_summary(run)
+    assert not stale_summary(run)
     with open(run / "progress.csv", "a") as f:
         f.write("223,5.0\n")
-    assert _stale_summary(run)
+    assert stale_summary(run)
+
+
+def test_latency_effect_pairs_each_latency_row_with_its_row_without():
+    from sacfae.table2_export import latency_effects, latency_markdown
+
+    rows = [_row("eval_ego_32x24", None, {"simple": 90, "medium": 60}),
+            _row("eval_ego_32x24_latency97ms", None, {"simple": 90, "medium": 30}),
+            _row("eval_fast_32x24_latency97ms", None, {"simple": 50})]  # no row without latency: skipped
+    items = latency_effects(rows, resamples=1000)
+    by = {(c["row"], c["scene"]): c for c in items}
+    assert set(by) == {("eval_ego_32x24_latency97ms", "simple"), ("eval_ego_32x24_latency97ms", "medium")}
+    medium = by[("eval_ego_32x24_latency97ms", "medium")]
+    assert medium["difference"] == pytest.approx(-0.30) and medium["verdict"] == "latency costs SR"
+    assert by[("eval_ego_32x24_latency97ms", "simple")]["verdict"] == "not resolved"
+    assert "| 0.30 / 0.60 |" in latency_markdown(items)
