@@ -22,6 +22,7 @@ import shutil
 from pathlib import Path
 
 from sacfae.settings_compare import compare, load_setting, markdown
+from sacfae.table2_export import portable_text
 
 
 def _seeds(text: str) -> list[int]:
@@ -72,17 +73,18 @@ def main(argv=None) -> Path:
         p.error(f"an evaluation row's metrics.json or episodes.csv is malformed ({type(err).__name__}: {err})")
     if args.output.exists():
         shutil.rmtree(args.output)
+    # The rows' files, with each grid's path written as <grid> (no path of this machine).
     for key, method, grid in (("a", a, args.a), ("b", b, args.b)):
         for row in method.rows:
             dest = args.output / key / row.folder.name
             dest.mkdir(parents=True)
             for name in ("metrics.json", "episodes.csv"):
-                shutil.copy2(row.folder / name, dest / name)
+                (dest / name).write_text(portable_text((row.folder / name).read_text(), grid))
             summary = grid / f"{args.encoder}_seed{row.seed}" / "summary.json"
             if summary.is_file():
                 run = args.output / key / summary.parent.name
                 run.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(summary, run / "summary.json")
+                (run / "summary.json").write_text(portable_text(summary.read_text(), grid))
     # The command with the two grids as <a> and <b>: no path of this machine in the result files.
     command = (f"python recipes/compare_settings.py --a <a> --b <b> --encoder {args.encoder} --seeds "
                f"{','.join(map(str, args.seeds))} --names {','.join(names)} --resamples {args.resamples}")

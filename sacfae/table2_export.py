@@ -65,7 +65,7 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "latency_effects", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "portable_text", "latency_effects", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
            "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
@@ -631,7 +631,7 @@ GRID_MARK = "<grid>"
 this machine's path means nothing there (``<grid>/fae_seed0`` is the run folder inside the grid)."""
 
 
-def _portable(text: str, grid: Path) -> str:
+def portable_text(text: str, grid: Path) -> str:
     """``text`` with the grid folder's absolute path (and the path as given) written as ``<grid>``."""
     for form in sorted({str(Path(grid).resolve()), str(grid)}, key=len, reverse=True):
         text = text.replace(form, GRID_MARK)
@@ -659,16 +659,16 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         dest = output / r.name
         dest.mkdir(exist_ok=True)
         for name in ("metrics.json", "episodes.csv"):
-            (dest / name).write_text(_portable((r.folder / name).read_text(), grid))
+            (dest / name).write_text(portable_text((r.folder / name).read_text(), grid))
         if provenance_path(r.folder).is_file():
-            (dest / "provenance.json").write_text(_portable(provenance_path(r.folder).read_text(), grid))
+            (dest / "provenance.json").write_text(portable_text(provenance_path(r.folder).read_text(), grid))
     for run in sorted(p.parent for p in Path(grid).glob("*_seed*/config.json")):  # each training's own files
         dest = output / run.name
         dest.mkdir(exist_ok=True)
         for name in ("summary.json", "progress.csv", "config.json"):
             if (run / name).is_file() and not (name == "summary.json" and stale_summary(run)):
-                (dest / name).write_text(_portable((run / name).read_text(), grid))
-    (output / "commands.txt").write_text(_portable(commands_text(grid), grid))
+                (dest / name).write_text(portable_text((run / name).read_text(), grid))
+    (output / "commands.txt").write_text(portable_text(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
     (output / "comparison.md").write_text(comparison_markdown(rows, resamples, title=f"Table 2 grid `{grid.name}`"))
     written["comparison"] = output / "comparison.md"

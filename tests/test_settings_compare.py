@@ -65,6 +65,9 @@ def test_recipe_writes_the_comparison(tmp_path):
     recipe = load_recipe("compare_settings")
     a = _grid(tmp_path / "a", ["eval_rae_seed0"])
     b = _grid(tmp_path / "b", ["eval_fae_seed0"])
+    (b / "fae_seed0").mkdir()
+    (b / "fae_seed0" / "summary.json").write_text(json.dumps({"folder": str(b / "fae_seed0"),
+                                                               "counters": {"episodes": 8, "updates": 16}}))
     out = recipe.main(["--a", str(a), "--b", str(b), "--seeds", "0", "--names", "x,y", "--resamples", "500",
                        "--output", str(tmp_path / "out")])
     result = json.loads((out / "comparison.json").read_text())
@@ -72,6 +75,8 @@ def test_recipe_writes_the_comparison(tmp_path):
     assert complex_["difference"] == pytest.approx(0.39 - 0.22)  # the committed rows' SRs
     assert (out / "a" / "eval_fae_seed0" / "episodes.csv").is_file()
     assert "<a>" in result["command"] and str(tmp_path) not in (out / "comparison.json").read_text()
+    summary = json.loads((out / "b" / "fae_seed0" / "summary.json").read_text())
+    assert summary["folder"] == "<grid>/fae_seed0" and result["costs"]["y"][0]["updates"] == 16
     assert "| complex |" in (out / "comparison.md").read_text()
 
 
