@@ -26,7 +26,8 @@ from pathlib import Path
 from .run_log import read_csv
 from .table2_export import Method, load_row, same_episodes, stale_summary
 from .table2_stages import provenance_path
-from .table2_stats import RESAMPLES, bootstrap_metric, paired_difference
+from .table2_stats import RESAMPLES, bootstrap_metric, paired_difference, verdict
+from .table2_stats import VERDICTS as STATS_VERDICTS
 from .tables import SCENES
 
 __all__ = ["load_setting", "compare", "markdown", "flown_policy", "VERDICTS"]
@@ -106,7 +107,8 @@ def _eval_mismatch(a, b) -> list[str]:
 
 
 def _verdict(low: float, high: float) -> str:
-    return VERDICTS[0] if low > 0 else VERDICTS[1] if high < 0 else VERDICTS[2]
+    # table2_stats' sign test with "A above B" as the claim: reproduced = A ahead, reversed = B ahead.
+    return dict(zip(STATS_VERDICTS, VERDICTS))[verdict(low, high, 1.0)]
 
 
 def compare(a: Method, b: Method, resamples: int = RESAMPLES) -> list[dict]:

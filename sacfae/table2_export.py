@@ -62,11 +62,11 @@ from .plotting import pyplot
 from .report import read_metrics
 from .run_log import read_csv
 from .table2_stages import PROVENANCE, provenance_path, run_state
-from .table2_stats import bootstrap_metric, paired_difference, verdict
+from .table2_stats import VERDICTS, bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "portable_text", "latency_effects", "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS",
-           "ENCODER_METHODS"]
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "portable_text", "latency_effects",
+           "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS", "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
 """Our method names (``sacfae.cli.METHOD_NAMES``); ``rae`` is Table 2's SAC_RAE, ``rae_deep`` a variant."""
@@ -365,6 +365,10 @@ def claims_markdown(items: Sequence[dict]) -> str:
 
 
 # -- latency --------------------------------------------------------------------------------------
+_LATENCY_VERDICTS = ("latency costs SR", "latency adds SR", "not resolved")
+"""The verdicts of :func:`latency_effects`, in the order of ``table2_stats.VERDICTS``."""
+
+
 def latency_effects(rows: Sequence[Row], resamples: int = 10_000) -> list[dict]:
     """Per planner row flown with a latency (``eval_<planner>[_<camera>]_latency<MS>ms``) and scene:
     its SR minus that of the same planner and camera without latency, paired on the episodes, with
@@ -385,7 +389,8 @@ def latency_effects(rows: Sequence[Row], resamples: int = 10_000) -> list[dict]:
                 out.append({**item, "verdict": "not comparable: the rows flew different episodes"})
                 continue
             d = paired_difference(_values(r, s, "SR")[None], _values(base, s, "SR")[None], resamples=resamples)
-            v = ("latency costs SR" if d["high"] < 0 else "latency adds SR" if d["low"] > 0 else "not resolved")
+            # The sign test of table2_stats with "latency costs SR" as the claim.
+            v = dict(zip(VERDICTS, _LATENCY_VERDICTS))[verdict(d["low"], d["high"], -1.0)]
             out.append({**item, **{k: d[k] for k in ("difference", "low", "high", "a", "b", "episodes")},
                         "verdict": v})
     return out
