@@ -9,6 +9,10 @@ validations), ``learning_time_curve_final.csv`` (the closing comparisons) and
 ``learning_time_curve.png`` into ``--output``.
 
     python recipes/learning_time_curve.py runs/seed0 runs/seed1 runs/seed2 --output docs/
+    python recipes/learning_time_curve.py runs/a runs/b --labels "laptop,laptop-card" --output curve/
+
+Each run is named in the legend by ``--labels`` (one per run, in order; default ``seed N``), and
+the title names the runs' presets (``config.json``).
 """
 
 from __future__ import annotations
@@ -46,7 +50,14 @@ def main(argv=None) -> int:
     parser = Parser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="training run folders")
     parser.add_argument("--output", type=Path, required=True, help="folder for the CSV and the PNG")
+    parser.add_argument("--labels", default=None,
+                        help="comma-separated legend names, one per run in order (default: 'seed N')")
     args = parser.parse_args(argv)
+    labels = None
+    if args.labels is not None:
+        labels = [x.strip() for x in args.labels.split(",")]
+        if len(labels) != len(args.runs) or not all(labels):
+            parser.error(f"--labels {args.labels!r}: give {len(args.runs)} non-empty comma-separated names, one per run")
     for folder in args.runs:
         if not (folder / "progress.csv").is_file() or not (folder / "config.json").is_file():
             parser.error(f"{folder} is not a training run folder (no progress.csv / config.json)")
@@ -56,15 +67,18 @@ def main(argv=None) -> int:
         parser.error(str(err))
     args.output.mkdir(parents=True, exist_ok=True)
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    table, finals = [], []
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    table, finals, presets = [], [], []
     for i, folder in enumerate(args.runs):
         rows, summary, config = run_rows(folder)
         table += rows
         colour = f"C{i}"
+        who = labels[i] if labels else f"seed {config['seed']}"
+        if config.get("preset") and config["preset"] not in presets:
+            presets.append(config["preset"])
         minutes = [r["elapsed_s"] / 60 for r in rows]
         ax.plot(minutes, [r["eval_success_rate"] for r in rows], "o-", color=colour, markersize=3, alpha=0.6,
-                label=f"seed {config['seed']}: validation ({config['train']['eval_episodes']} episodes)")
+                label=f"{who}: validation ({config['train']['eval_episodes']} episodes)")
         final = (summary or {}).get("final") or {}
         if "learned" in final:
             end = summary["counters"]["elapsed_s"] / 60
@@ -75,7 +89,7 @@ def main(argv=None) -> int:
                                "high": round(sr["high"], 4)})
                 ax.errorbar([end], [sr["value"]], yerr=[[sr["value"] - sr["low"]], [sr["high"] - sr["value"]]],
                             fmt=marker, color=colour, capsize=3, markersize=7,
-                            label=f"seed {config['seed']}: {'kept policy' if name == 'learned' else 'blind'}, "
+                            label=f"{who}: {'kept policy' if name == 'learned' else 'blind'}, "
                                   f"100 held-out episodes")
     # From 0 and at least a minute wide: one validation alone would otherwise get an axis of
     # 0.93335-0.93360 min.
@@ -86,8 +100,9 @@ def main(argv=None) -> int:
     ax.set_ylabel("success rate, medium forest")
     ax.set_ylim(-0.03, 1.0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
-    ax.set_title("laptop preset: success rate against wall time")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the axes: never over a curve
+    title = " / ".join(presets) + (" preset" if len(presets) == 1 else " presets") if presets else "training runs"
+    ax.set_title(f"{title}: success rate against wall time")
     fig.tight_layout()
     png = args.output / "learning_time_curve.png"
     fig.savefig(png, dpi=110)

@@ -54,3 +54,27 @@ def test_an_output_under_a_file_is_one_line(tmp_path, capsys):
         recipe().main([str(tmp_path / "a"), "--output", str(tmp_path / "afile.txt" / "curve")])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "which is a file" in err
+
+
+def test_labels_name_the_runs_and_a_wrong_count_is_refused(tmp_path, capsys):
+    fake_run(tmp_path / "a", 0, finished=True)
+    fake_run(tmp_path / "b", 0, finished=True)  # the same seed in two settings: the labels tell them apart
+    mod = recipe()
+    ax_labels = []
+    real = mod.plt.Axes.legend
+
+    def spy(ax, *a, **k):
+        ax_labels.extend(ax.get_legend_handles_labels()[1])
+        return real(ax, *a, **k)
+
+    mod.plt.Axes.legend = spy
+    try:
+        assert mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "short,long",
+                         "--output", str(tmp_path / "out")]) == 0
+    finally:
+        mod.plt.Axes.legend = real
+    assert "short: validation (64 episodes)" in ax_labels and "long: kept policy, 100 held-out episodes" in ax_labels
+    with pytest.raises(SystemExit) as exc:
+        mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "only-one", "--output", str(tmp_path / "o2")])
+    assert exc.value.code == 2 and "give 2 non-empty" in capsys.readouterr().err
+    assert not (tmp_path / "o2").exists()
