@@ -12,7 +12,8 @@ validations), ``learning_time_curve_final.csv`` (the closing comparisons) and
     python recipes/learning_time_curve.py runs/a runs/b --labels "laptop,laptop-card" --output curve/
 
 Each run is named in the legend by ``--labels`` (one per run, in order; default ``seed N``), and
-the title names the runs' presets (``config.json``).
+the title names the runs' presets (``config.json``); both CSVs carry the label in their
+``label`` column, since two runs may share a folder name and a seed. A label cannot hold a comma.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from sacfae.cli import Parser, check_output_path  # noqa: E402
 from sacfae.run_log import read_csv  # noqa: E402
 
-COLUMNS = ("run", "seed", "episodes", "elapsed_s", "eval_success_rate", "eval_episodes")
-FINAL_COLUMNS = ("run", "seed", "elapsed_s", "policy", "success_rate", "low", "high")
+COLUMNS = ("run", "label", "seed", "episodes", "elapsed_s", "eval_success_rate", "eval_episodes")
+FINAL_COLUMNS = ("run", "label", "seed", "elapsed_s", "policy", "success_rate", "low", "high")
 
 
 def run_rows(folder: Path) -> tuple[list[dict], dict | None, dict]:
@@ -71,9 +72,10 @@ def main(argv=None) -> int:
     table, finals, presets = [], [], []
     for i, folder in enumerate(args.runs):
         rows, summary, config = run_rows(folder)
+        who = labels[i] if labels else f"seed {config['seed']}"
+        rows = [{**r, "label": who} for r in rows]
         table += rows
         colour = f"C{i}"
-        who = labels[i] if labels else f"seed {config['seed']}"
         if config.get("preset") and config["preset"] not in presets:
             presets.append(config["preset"])
         minutes = [r["elapsed_s"] / 60 for r in rows]
@@ -84,7 +86,7 @@ def main(argv=None) -> int:
             end = summary["counters"]["elapsed_s"] / 60
             for name, marker in (("learned", "D"), ("blind", "x")):
                 sr = final[name]["SR"]
-                finals.append({"run": folder.name, "seed": config["seed"], "elapsed_s": round(end * 60, 1),
+                finals.append({"run": folder.name, "label": who, "seed": config["seed"], "elapsed_s": round(end * 60, 1),
                                "policy": name, "success_rate": sr["value"], "low": round(sr["low"], 4),
                                "high": round(sr["high"], 4)})
                 ax.errorbar([end], [sr["value"]], yerr=[[sr["value"] - sr["low"]], [sr["high"] - sr["value"]]],

@@ -56,25 +56,45 @@ def test_an_output_under_a_file_is_one_line(tmp_path, capsys):
     assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "which is a file" in err
 
 
-def test_labels_name_the_runs_and_a_wrong_count_is_refused(tmp_path, capsys):
+def test_labels_name_the_runs_in_order_in_legend_csvs_and_title(tmp_path, monkeypatch, capsys):
     fake_run(tmp_path / "a", 0, finished=True)
-    fake_run(tmp_path / "b", 0, finished=True)  # the same seed in two settings: the labels tell them apart
+    fake_run(tmp_path / "b", 0, finished=True)  # the same seed in two settings: only the labels tell them apart
+    for folder, preset, sr in ((tmp_path / "a", "laptop", 0.25), (tmp_path / "b", "laptop-card", 0.75)):
+        cfg = json.loads((folder / "config.json").read_text())
+        (folder / "config.json").write_text(json.dumps({**cfg, "preset": preset}))
+        with open(folder / "progress.csv", "w", newline="") as f:
+            csv.writer(f).writerows([("train/episodes", "time/elapsed_s", "eval/success_rate"), (50, 60.0, sr)])
     mod = recipe()
-    ax_labels = []
+    seen = {}
     real = mod.plt.Axes.legend
 
     def spy(ax, *a, **k):
-        ax_labels.extend(ax.get_legend_handles_labels()[1])
+        handles, labels = ax.get_legend_handles_labels()
+        seen["lines"] = {label: h for h, label in zip(handles, labels)}
         return real(ax, *a, **k)
 
-    mod.plt.Axes.legend = spy
-    try:
-        assert mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "short,long",
-                         "--output", str(tmp_path / "out")]) == 0
-    finally:
-        mod.plt.Axes.legend = real
-    assert "short: validation (64 episodes)" in ax_labels and "long: kept policy, 100 held-out episodes" in ax_labels
-    with pytest.raises(SystemExit) as exc:
-        mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "only-one", "--output", str(tmp_path / "o2")])
-    assert exc.value.code == 2 and "give 2 non-empty" in capsys.readouterr().err
+    real_save = mod.plt.Figure.savefig
+
+    def save_spy(fig, *a, **k):
+        seen["title"] = fig.axes[0].get_title()
+        return real_save(fig, *a, **k)
+
+    monkeypatch.setattr(mod.plt.Axes, "legend", spy)
+    monkeypatch.setattr(mod.plt.Figure, "savefig", save_spy)
+    assert mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "short, long",
+                     "--output", str(tmp_path / "out")]) == 0
+    # each label on its own run's curve: run a validated at 0.25, run b at 0.75
+    assert list(seen["lines"]["short: validation (64 episodes)"].get_ydata()) == [0.25]
+    assert list(seen["lines"]["long: validation (64 episodes)"].get_ydata()) == [0.75]
+    assert "long: kept policy, 100 held-out episodes" in seen["lines"]
+    assert not any(label.startswith("seed ") for label in seen["lines"])
+    assert seen["title"] == "laptop / laptop-card presets: success rate against wall time"
+    with open(tmp_path / "out" / "learning_time_curve.csv") as f:
+        assert [(r["label"], r["eval_success_rate"]) for r in csv.DictReader(f)] == [("short", "0.25"), ("long", "0.75")]
+    with open(tmp_path / "out" / "learning_time_curve_final.csv") as f:
+        assert [r["label"] for r in csv.DictReader(f)] == ["short", "short", "long", "long"]
+    for bad in ("only-one", "a,", "a,b,c"):
+        with pytest.raises(SystemExit) as exc:
+            mod.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", bad, "--output", str(tmp_path / "o2")])
+        assert exc.value.code == 2 and "give 2 non-empty" in capsys.readouterr().err
     assert not (tmp_path / "o2").exists()

@@ -185,3 +185,21 @@ def test_latency_effect_pairs_each_latency_row_with_its_row_without():
     assert medium["difference"] == pytest.approx(-0.30) and medium["verdict"] == "latency costs SR"
     assert by[("eval_ego_32x24_latency97ms", "simple")]["verdict"] == "not resolved"
     assert "| 0.30 / 0.60 |" in latency_markdown(items)
+
+
+def test_commands_say_a_training_under_way_is_in_progress(tmp_path):
+    """A training still running has no provenance yet (its stage writes it at the end): commands.txt
+    says so instead of calling it an old stage and rebuilding a command that may not be the one run."""
+    from sacfae.table2_export import commands_text
+
+    cfg = {"preset": "laptop", "seed": 1, "model": {"encoder": "rae"}, "env": {"forest": {"density": "medium"}},
+           "train": {"episodes": 800}}
+    for name in ("rae_seed1", "cnn_seed0"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "config.json").write_text(json.dumps(cfg))
+    (tmp_path / "cnn_seed0" / "summary.json").write_text(json.dumps({"counters": {"episodes": 800}}))
+    text = commands_text(tmp_path)
+    running = text.split("[rae_seed1]")[1].split("\n\n")[0]
+    finished = text.split("[cnn_seed0]")[1].split("\n\n")[0]
+    assert "in progress" in running and "sacfae-train" not in running
+    assert "sacfae-train" in finished and "commit: not recorded" in finished
