@@ -16,8 +16,8 @@ What it writes into the output folder:
 - ``commands.txt``: per stage, the command that produced it and the git commit it ran at, from
   ``OUT/provenance/<folder>.json`` (``sacfae.table2_stages``); a stage that ran before provenance
   was recorded is listed with the command rebuilt from its run's ``config.json`` or its
-  ``metrics.json`` and "commit: not recorded"; a training still under way (no ``summary.json``)
-  says "in progress".
+  ``metrics.json`` and "commit: not recorded"; a training still under way (no ``summary.json``, or
+  one left by an earlier stop: :func:`stale_summary`) says "in progress".
 - ``comparison.md``: the paper's Table 2 rows beside ours, first in Table 2's layout (point
   values), then per scene with 95 % intervals: SR, CR, TR, SPL, average / max speed. A learned
   method has one row aggregating its seeds (the mean over seeds; interval: the seed-and-episode
@@ -619,8 +619,10 @@ def commands_text(grid: Path) -> str:
                 lines.append(f"  {r['command']}")
                 lines.append(f"    commit: {r.get('commit') or 'unknown'}{dirty}; finished {r.get('finished_utc')}; "
                              f"{r.get('seconds')} s; exit {r.get('exit_code')}; host {r.get('host')}")
-        elif (folder / "config.json").is_file() and not (folder / "summary.json").is_file():
-            # A training still under way: its stage writes its provenance when it ends.
+        elif (folder / "config.json").is_file() and (not (folder / "summary.json").is_file()
+                                                      or stale_summary(folder)):
+            # A training still under way (no summary, or one left by an earlier stop): its stage
+            # writes its provenance when it ends.
             lines.append("  in progress: its command, commit and wall time are recorded when its stage ends")
         else:
             rebuilt = _rebuilt_command(folder)

@@ -203,3 +203,8 @@ def test_commands_say_a_training_under_way_is_in_progress(tmp_path):
     finished = text.split("[cnn_seed0]")[1].split("\n\n")[0]
     assert "in progress" in running and "sacfae-train" not in running
     assert "sacfae-train" in finished and "commit: not recorded" in finished
+    # resumed after a stop and still going: the old summary does not make it finished
+    (tmp_path / "cnn_seed0" / "progress.csv").write_text("train/episodes,train/return\n800,1.0\n804,2.0\n")
+    (tmp_path / "cnn_seed0" / "summary.json").write_text(json.dumps({"counters": {"episodes": 400}}))
+    resumed = commands_text(tmp_path).split("[cnn_seed0]")[1].split("\n\n")[0]
+    assert "in progress" in resumed and "sacfae-train" not in resumed
