@@ -60,6 +60,8 @@ def train(cfg: Config, run: RunFolder) -> dict:
     # the kept policy beside the blind controller on fresh seeded episodes (not after a stop
     # signal: a scheduler's grace period is short; a resume runs it)
     earlier = _read_summary(run.path) if finished_before else {}
+    if earlier and summary["eval"] is None:  # no round ran: the last validation stays the run's
+        summary["eval"] = earlier.get("eval")
     if cfg.train.final_episodes and not summary["interrupted"] and not summary["stopped_by"]:
         if "final" in earlier:  # a resumed run that had finished: its comparison stands
             summary["final"], summary["final_reused"] = earlier["final"], True

@@ -276,7 +276,9 @@ def test_resuming_a_finished_run_keeps_its_closing_comparison(tmp_path, monkeypa
     out = tmp_path / "run"
     assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--density", "simple",
                        "--set", "train.final_episodes=1"]) == 0
-    final = json.loads((out / "summary.json").read_text())["final"]
+    first = json.loads((out / "summary.json").read_text())
+    final = first["final"]
+    assert first["eval"] is not None
 
     def fly_again(*args, **kwargs):
         raise AssertionError("the closing comparison was flown again")
@@ -284,7 +286,9 @@ def test_resuming_a_finished_run_keeps_its_closing_comparison(tmp_path, monkeypa
     monkeypatch.setattr(train_module, "final_comparison", fly_again)
     capsys.readouterr()
     assert train_main(["--resume", str(out), "--no-progress"]) == 0
-    assert json.loads((out / "summary.json").read_text())["final"] == final
+    again = json.loads((out / "summary.json").read_text())
+    assert again["final"] == final
+    assert again["eval"] == first["eval"]  # no round ran, so the last validation is still the run's
     assert "closing comparison was kept" in capsys.readouterr().out
 
 
