@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .run_log import read_csv
-from .table2_export import Method, load_row, same_episodes, stale_summary
+from .table2_export import Method, ended, load_row, same_episodes
 from .table2_stages import provenance_path
 from .table2_stats import RESAMPLES, bootstrap_metric, paired_difference, verdict
 from .table2_stats import VERDICTS as STATS_VERDICTS
@@ -59,7 +59,7 @@ def _run_cost(run: Path, policy: str | None) -> dict:
     return, the earliest of equals, as ``sacfae.trainer`` keeps it) or the last one."""
     out: dict = {"run": run.name, "policy": policy}
     summary = run / "summary.json"
-    if summary.is_file() and not stale_summary(run):
+    if ended(run):
         counters = json.loads(summary.read_text()).get("counters", {})
         out.update({k: counters.get(k) for k in ("episodes", "updates", "env_steps", "elapsed_s")})
     log = run / "progress.csv"

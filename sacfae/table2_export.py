@@ -17,7 +17,7 @@ What it writes into the output folder:
   ``OUT/provenance/<folder>.json`` (``sacfae.table2_stages``); a stage that ran before provenance
   was recorded is listed with the command rebuilt from its run's ``config.json`` or its
   ``metrics.json`` and "commit: not recorded"; a training still under way (no ``summary.json``, or
-  one left by an earlier stop: :func:`stale_summary`) says "in progress".
+  one left by an earlier stop: not :func:`ended`) says "in progress".
 - ``comparison.md``: the paper's Table 2 rows beside ours, first in Table 2's layout (point
   values), then per scene with 95 % intervals: SR, CR, TR, SPL, average / max speed. A learned
   method has one row aggregating its seeds (the mean over seeds; interval: the seed-and-episode
@@ -66,7 +66,7 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import VERDICTS, bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "portable_text", "latency_effects",
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "ended", "portable_text", "latency_effects",
            "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS", "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
@@ -619,8 +619,7 @@ def commands_text(grid: Path) -> str:
                 lines.append(f"  {r['command']}")
                 lines.append(f"    commit: {r.get('commit') or 'unknown'}{dirty}; finished {r.get('finished_utc')}; "
                              f"{r.get('seconds')} s; exit {r.get('exit_code')}; host {r.get('host')}")
-        elif (folder / "config.json").is_file() and (not (folder / "summary.json").is_file()
-                                                      or stale_summary(folder)):
+        elif (folder / "config.json").is_file() and not ended(folder):
             # A training still under way (no summary, or one left by an earlier stop): its stage
             # writes its provenance when it ends.
             lines.append("  in progress: its command, commit and wall time are recorded when its stage ends")
@@ -658,6 +657,12 @@ def stale_summary(run: Path) -> bool:
     return bool(logged) and max(logged) > float(counted)
 
 
+def ended(run: Path) -> bool:
+    """Whether ``run`` holds the ``summary.json`` of its last stop: present and not
+    :func:`stale_summary`. A training folder without one is under way (or was cut off)."""
+    return (run / "summary.json").is_file() and not stale_summary(run)
+
+
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:
     """Write every file of the module docstring under ``output``; returns them by name."""
     grid, output = Path(grid), Path(output)
@@ -677,7 +682,7 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         dest = output / run.name
         dest.mkdir(exist_ok=True)
         for name in ("summary.json", "progress.csv", "config.json"):
-            if (run / name).is_file() and not (name == "summary.json" and stale_summary(run)):
+            if (run / name).is_file() and (name != "summary.json" or ended(run)):
                 (dest / name).write_text(portable_text((run / name).read_text(), grid))
     (output / "commands.txt").write_text(portable_text(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
