@@ -6,9 +6,10 @@ result files, and the statistics that read it.
 
 What it writes into the output folder:
 
-- ``<run>/summary.json``, ``<run>/progress.csv``, ``<run>/config.json``: each training's counters,
-  times and closing comparison, its training log (Fig. 6's source; episode lengths, update rates)
-  and its whole config (``<enc>_seed<S>``; a training still under way exports its log so far);
+- ``<run>/summary.json``, ``<run>/progress.csv``, ``<run>/config.json`` (+ ``provenance.json``):
+  each training's counters, times and closing comparison, its training log (Fig. 6's source;
+  episode lengths, update rates) and its whole config (``<enc>_seed<S>``; a training still under
+  way exports its log so far);
 - ``<row>/metrics.json``, ``<row>/episodes.csv`` (+ ``provenance.json`` where the stage recorded
   one): per evaluation row, copied from ``OUT/<row>/``. Rows are the folders ``OUT/eval_*``:
   ``eval_<encoder>_seed<S>`` are learned rows (one per training seed), the others reference rows
@@ -38,6 +39,9 @@ What it writes into the output folder:
   latency and scene, its SR minus that of the same planner and camera without latency, paired on
   the episodes, with interval and verdict (:func:`latency_effects`).
 
+:func:`restore` is the way back: an export written into a new grid folder, so a reproduction
+continued on another machine exports its earlier rows with the new ones.
+
 Pairing: a claim is computed only when both rows flew the same episodes (the same env seed and
 slot for every episode index of the scene); otherwise it says so.
 """
@@ -66,7 +70,7 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import VERDICTS, bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "ended", "portable_text", "latency_effects",
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "ended", "portable_text", "restore", "latency_effects",
            "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS", "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
@@ -663,6 +667,42 @@ def ended(run: Path) -> bool:
     return (run / "summary.json").is_file() and not stale_summary(run)
 
 
+RESTORED_FILES = ("metrics.json", "episodes.csv", "summary.json", "progress.csv", "config.json")
+"""The files of an exported row or training folder that :func:`restore` brings back."""
+
+
+def restore(exported: Path, grid: Path) -> tuple[list[str], list[str]]:
+    """Write an export's rows and trainings back into a grid folder, so that a reproduction
+    continued on another machine (with this export committed, its grid folder gone) exports its
+    earlier rows beside its new ones: each ``eval_*`` and ``<enc>_seed<S>`` folder of ``exported``
+    with its :data:`RESTORED_FILES` (``<grid>`` written as the grid's path) and its
+    ``provenance.json`` as ``grid/provenance/<folder>.json``. Trainings come back without their
+    checkpoints: a finished one counts as done (its evaluation is kept), an unfinished one cannot
+    be resumed (``table2_stages.run_state``: 'restored'). A folder the grid already has is left
+    as it is. Returns (folders restored, folders kept)."""
+    exported, grid = Path(exported), Path(grid)
+    if not (exported / "commands.txt").is_file():
+        raise FileNotFoundError(f"{exported}: not an export of a Table 2 grid (no commands.txt)")
+    here = str(grid.resolve())
+    restored, kept = [], []
+    for folder in sorted(p for p in exported.iterdir() if p.is_dir()):
+        if not any((folder / name).is_file() for name in ("metrics.json", "config.json")):
+            continue
+        dest = grid / folder.name
+        if dest.exists():
+            kept.append(folder.name)
+            continue
+        dest.mkdir(parents=True)
+        for name in RESTORED_FILES:
+            if (folder / name).is_file():
+                (dest / name).write_text((folder / name).read_text().replace(GRID_MARK, here))
+        if (folder / "provenance.json").is_file():
+            provenance_path(dest).parent.mkdir(exist_ok=True)
+            provenance_path(dest).write_text((folder / "provenance.json").read_text().replace(GRID_MARK, here))
+        restored.append(folder.name)
+    return restored, kept
+
+
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:
     """Write every file of the module docstring under ``output``; returns them by name."""
     grid, output = Path(grid), Path(output)
@@ -684,6 +724,8 @@ def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) 
         for name in ("summary.json", "progress.csv", "config.json"):
             if (run / name).is_file() and (name != "summary.json" or ended(run)):
                 (dest / name).write_text(portable_text((run / name).read_text(), grid))
+        if provenance_path(run).is_file():
+            (dest / "provenance.json").write_text(portable_text(provenance_path(run).read_text(), grid))
     (output / "commands.txt").write_text(portable_text(commands_text(grid), grid))
     written["commands"] = output / "commands.txt"
     (output / "comparison.md").write_text(comparison_markdown(rows, resamples, title=f"Table 2 grid `{grid.name}`"))

@@ -68,16 +68,25 @@ class StageInterrupted(RuntimeError):
 
 
 def run_state(folder: Path, episodes: int | None = None) -> str:
-    """'new' (no run there), 'done' (reached ``episodes``, default its config's) or 'partial'
-    (resume it)."""
+    """'new' (no run there), 'done' (reached ``episodes``, default its config's), 'partial'
+    (resume it) or 'restored': a run folder brought back from an export
+    (:func:`sacfae.table2_export.restore`: its ``summary.json`` and ``config.json``, no
+    checkpoint) short of ``episodes``, which cannot be resumed. A restored run that reached
+    ``episodes`` is 'done' (its evaluation is kept)."""
     if not (folder / "checkpoint.pt").exists():
+        if (folder / "summary.json").is_file() and (folder / "config.json").is_file():
+            counted = json.loads((folder / "summary.json").read_text()).get("counters", {}).get("episodes", 0)
+            return "done" if counted >= _target(folder, episodes) else "restored"
         return "new"
     try:
         payload = load_checkpoint(folder)
     except CheckpointError:
         return "partial"  # let --resume report what is wrong with it
-    target = episodes or json.loads((folder / "config.json").read_text())["train"]["episodes"]
-    return "done" if payload["counters"]["episodes"] >= target else "partial"
+    return "done" if payload["counters"]["episodes"] >= _target(folder, episodes) else "partial"
+
+
+def _target(folder: Path, episodes: int | None) -> int:
+    return episodes or json.loads((folder / "config.json").read_text())["train"]["episodes"]
 
 
 def git_commit(root: Path = _ROOT) -> dict:
@@ -132,6 +141,10 @@ def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> fl
         if state == "done":
             print(f"{label} train {stage.folder}: finished earlier, kept", flush=True)
             return 0.0
+        if state == "restored":
+            raise StageError(f"{label} train {stage.folder}: restored from an export without its checkpoint, "
+                             f"short of {_target(stage.folder, episodes)} episodes: it cannot be resumed (move the "
+                             "folder away to train it again)")
         if state == "partial":
             argv = ["--resume", str(stage.folder), "--device", device]
             if episodes is not None:

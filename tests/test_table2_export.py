@@ -208,3 +208,49 @@ def test_commands_say_a_training_under_way_is_in_progress(tmp_path):
     (tmp_path / "cnn_seed0" / "summary.json").write_text(json.dumps({"counters": {"episodes": 400}}))
     resumed = commands_text(tmp_path).split("[cnn_seed0]")[1].split("\n\n")[0]
     assert "in progress" in resumed and "sacfae-train" not in resumed
+
+
+@GRID
+def test_an_export_restored_into_a_new_grid_exports_the_same_files(grid, tmp_path):
+    """A reproduction continued on another machine: the committed export written back into a new
+    grid folder gives the same commands, claims and comparison when exported again."""
+    from sacfae.table2_export import export, restore
+
+    _, results = grid
+    restored, kept = restore(results, tmp_path / "t2")
+    assert "fae_seed1" in restored and "eval_ego_32x24_latency100ms" in restored and not kept
+    again = tmp_path / "again"
+    export(tmp_path / "t2", again, resamples=500)
+    assert (again / "commands.txt").read_text() == (results / "commands.txt").read_text()
+    for name in ("claims.json", "fae_seed1/provenance.json", "eval_cnn_seed0/provenance.json"):
+        assert json.loads((again / name).read_text()) == json.loads((results / name).read_text()), name
+
+
+def test_restore_writes_the_rows_back_and_keeps_what_the_grid_has(tmp_path):
+    from sacfae.table2_export import restore
+    from sacfae.table2_stages import Stage, StageError, run_stage, run_state
+
+    exported, grid = tmp_path / "export", tmp_path / "grid"
+    cfg = {"train": {"episodes": 800}}
+    for name, episodes in (("fae_seed0", 801), ("rae_seed2", 626)):
+        (exported / name).mkdir(parents=True)
+        (exported / name / "config.json").write_text(json.dumps(cfg))
+        (exported / name / "summary.json").write_text(json.dumps({"counters": {"episodes": episodes}}))
+        (exported / name / "provenance.json").write_text(json.dumps({"runs": [{"command": f"train <grid>/{name}"}]}))
+    (exported / "eval_fae_seed0").mkdir()
+    (exported / "eval_fae_seed0" / "metrics.json").write_text('{"checkpoint": "<grid>/fae_seed0/best_policy.pt"}')
+    (exported / "commands.txt").write_text("# the commands\n")
+    (grid / "cnn_seed0").mkdir(parents=True)
+    (exported / "cnn_seed0").mkdir()
+    (exported / "cnn_seed0" / "config.json").write_text("{}")
+    restored, kept = restore(exported, grid)
+    assert restored == ["eval_fae_seed0", "fae_seed0", "rae_seed2"] and kept == ["cnn_seed0"]
+    assert str(grid.resolve()) + "/fae_seed0/best_policy.pt" in (grid / "eval_fae_seed0" / "metrics.json").read_text()
+    record = json.loads((grid / "provenance" / "fae_seed0.json").read_text())["runs"][0]
+    assert record["command"] == f"train {grid.resolve()}/fae_seed0"
+    assert not (grid / "fae_seed0" / "provenance.json").exists()
+    assert run_state(grid / "fae_seed0") == "done" and run_state(grid / "rae_seed2") == "restored"
+    with pytest.raises(StageError, match="cannot be resumed"):
+        run_stage(Stage("train", grid / "rae_seed2", []), "[1/1]", None, "cpu")
+    with pytest.raises(FileNotFoundError, match="not an export"):
+        restore(tmp_path / "grid", tmp_path / "other")
