@@ -34,11 +34,12 @@ def main(argv=None):
         if args.output is not None:
             p.error("--restore writes into --grid; --output is for exporting")
         try:
-            restored, kept = restore(args.restore, args.grid)
+            restored, kept, unfinished = restore(args.restore, args.grid)
         except FileNotFoundError as err:
             p.error(str(err))
         print(f"restored {len(restored)} folders of {args.restore} into {args.grid}"
-              + (f"; kept the grid's own {', '.join(kept)}" if kept else ""))
+              + (f"; kept the grid's own {', '.join(kept)}" if kept else "")
+              + (f"; left out {', '.join(unfinished)} (unfinished when exported: trained again)" if unfinished else ""))
         return
     if args.output is None:
         p.error("--output is required (or --restore EXPORT)")

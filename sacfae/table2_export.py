@@ -70,8 +70,8 @@ from .table2_stages import PROVENANCE, provenance_path, run_state
 from .table2_stats import VERDICTS, bootstrap_metric, paired_difference, verdict
 from .tables import PAPER_TABLE2, SCENES
 
-__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "ended", "portable_text", "restore", "latency_effects",
-           "export", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS", "ENCODER_METHODS"]
+__all__ = ["Row", "load_row", "discover", "same_episodes", "stale_summary", "ended", "portable_text", "latency_effects",
+           "export", "restore", "comparison_markdown", "claims", "training_curves", "METHOD_COLOURS", "ENCODER_METHODS"]
 
 ENCODER_METHODS = METHOD_NAMES
 """Our method names (``sacfae.cli.METHOD_NAMES``); ``rae`` is Table 2's SAC_RAE, ``rae_deep`` a variant."""
@@ -671,22 +671,27 @@ RESTORED_FILES = ("metrics.json", "episodes.csv", "summary.json", "progress.csv"
 """The files of an exported row or training folder that :func:`restore` brings back."""
 
 
-def restore(exported: Path, grid: Path) -> tuple[list[str], list[str]]:
+def restore(exported: Path, grid: Path) -> tuple[list[str], list[str], list[str]]:
     """Write an export's rows and trainings back into a grid folder, so that a reproduction
     continued on another machine (with this export committed, its grid folder gone) exports its
-    earlier rows beside its new ones: each ``eval_*`` and ``<enc>_seed<S>`` folder of ``exported``
-    with its :data:`RESTORED_FILES` (``<grid>`` written as the grid's path) and its
-    ``provenance.json`` as ``grid/provenance/<folder>.json``. Trainings come back without their
-    checkpoints: a finished one counts as done (its evaluation is kept), an unfinished one cannot
-    be resumed (``table2_stages.run_state``: 'restored'). A folder the grid already has is left
-    as it is. Returns (folders restored, folders kept)."""
+    earlier rows beside its new ones: each ``eval_*`` folder and each finished ``<enc>_seed<S>``
+    training of ``exported`` with its :data:`RESTORED_FILES` (``<grid>`` written as the grid's
+    path) and its ``provenance.json`` as ``grid/provenance/<folder>.json``. Trainings come back
+    without their checkpoints: a finished one counts as done (its evaluation is kept; asked for
+    more episodes it cannot be resumed, ``table2_stages.run_state``: 'restored'). A training that
+    had not finished when exported is not restored (its log alone cannot be continued: the
+    reproduction trains it again), nor is a folder the grid already has. Returns (folders
+    restored, folders the grid already had, unfinished trainings left out)."""
     exported, grid = Path(exported), Path(grid)
     if not (exported / "commands.txt").is_file():
         raise FileNotFoundError(f"{exported}: not an export of a Table 2 grid (no commands.txt)")
     here = str(grid.resolve())
-    restored, kept = [], []
+    restored, kept, unfinished = [], [], []
     for folder in sorted(p for p in exported.iterdir() if p.is_dir()):
         if not any((folder / name).is_file() for name in ("metrics.json", "config.json")):
+            continue
+        if (folder / "config.json").is_file() and not _finished(folder):
+            unfinished.append(folder.name)
             continue
         dest = grid / folder.name
         if dest.exists():
@@ -700,7 +705,15 @@ def restore(exported: Path, grid: Path) -> tuple[list[str], list[str]]:
             provenance_path(dest).parent.mkdir(exist_ok=True)
             provenance_path(dest).write_text((folder / "provenance.json").read_text().replace(GRID_MARK, here))
         restored.append(folder.name)
-    return restored, kept
+    return restored, kept, unfinished
+
+
+def _finished(run: Path) -> bool:
+    """An exported training that reached its config's episodes (its ``summary.json`` says so)."""
+    if not (run / "summary.json").is_file():
+        return False
+    counted = json.loads((run / "summary.json").read_text()).get("counters", {}).get("episodes", 0)
+    return counted >= json.loads((run / "config.json").read_text())["train"]["episodes"]
 
 
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:

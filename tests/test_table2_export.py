@@ -217,8 +217,8 @@ def test_an_export_restored_into_a_new_grid_exports_the_same_files(grid, tmp_pat
     from sacfae.table2_export import export, restore
 
     _, results = grid
-    restored, kept = restore(results, tmp_path / "t2")
-    assert "fae_seed1" in restored and "eval_ego_32x24_latency100ms" in restored and not kept
+    restored, kept, unfinished = restore(results, tmp_path / "t2")
+    assert "fae_seed1" in restored and "eval_ego_32x24_latency100ms" in restored and not kept and not unfinished
     again = tmp_path / "again"
     export(tmp_path / "t2", again, resamples=500)
     assert (again / "commands.txt").read_text() == (results / "commands.txt").read_text()
@@ -232,25 +232,28 @@ def test_restore_writes_the_rows_back_and_keeps_what_the_grid_has(tmp_path):
 
     exported, grid = tmp_path / "export", tmp_path / "grid"
     cfg = {"train": {"episodes": 800}}
-    for name, episodes in (("fae_seed0", 801), ("rae_seed2", 626)):
+    for name, episodes in (("fae_seed0", 801), ("rae_seed2", 626), ("vit_seed1", None)):
         (exported / name).mkdir(parents=True)
         (exported / name / "config.json").write_text(json.dumps(cfg))
-        (exported / name / "summary.json").write_text(json.dumps({"counters": {"episodes": episodes}}))
+        if episodes is not None:  # vit_seed1: under way when exported (its log so far, no summary)
+            (exported / name / "summary.json").write_text(json.dumps({"counters": {"episodes": episodes}}))
         (exported / name / "provenance.json").write_text(json.dumps({"runs": [{"command": f"train <grid>/{name}"}]}))
     (exported / "eval_fae_seed0").mkdir()
     (exported / "eval_fae_seed0" / "metrics.json").write_text('{"checkpoint": "<grid>/fae_seed0/best_policy.pt"}')
     (exported / "commands.txt").write_text("# the commands\n")
     (grid / "cnn_seed0").mkdir(parents=True)
     (exported / "cnn_seed0").mkdir()
-    (exported / "cnn_seed0" / "config.json").write_text("{}")
-    restored, kept = restore(exported, grid)
-    assert restored == ["eval_fae_seed0", "fae_seed0", "rae_seed2"] and kept == ["cnn_seed0"]
+    (exported / "cnn_seed0" / "config.json").write_text(json.dumps(cfg))
+    (exported / "cnn_seed0" / "summary.json").write_text(json.dumps({"counters": {"episodes": 800}}))
+    restored, kept, unfinished = restore(exported, grid)
+    assert restored == ["eval_fae_seed0", "fae_seed0"] and kept == ["cnn_seed0"]
+    assert unfinished == ["rae_seed2", "vit_seed1"] and not (grid / "rae_seed2").exists()
     assert str(grid.resolve()) + "/fae_seed0/best_policy.pt" in (grid / "eval_fae_seed0" / "metrics.json").read_text()
     record = json.loads((grid / "provenance" / "fae_seed0.json").read_text())["runs"][0]
     assert record["command"] == f"train {grid.resolve()}/fae_seed0"
     assert not (grid / "fae_seed0" / "provenance.json").exists()
-    assert run_state(grid / "fae_seed0") == "done" and run_state(grid / "rae_seed2") == "restored"
-    with pytest.raises(StageError, match="cannot be resumed"):
-        run_stage(Stage("train", grid / "rae_seed2", []), "[1/1]", None, "cpu")
+    assert run_state(grid / "fae_seed0") == "done" and run_state(grid / "fae_seed0", 1600) == "restored"
+    with pytest.raises(StageError, match="cannot be resumed"):  # asked for more episodes than it ran
+        run_stage(Stage("train", grid / "fae_seed0", []), "[1/1]", 1600, "cpu")
     with pytest.raises(FileNotFoundError, match="not an export"):
         restore(tmp_path / "grid", tmp_path / "other")
