@@ -690,7 +690,7 @@ def restore(exported: Path, grid: Path) -> tuple[list[str], list[str], list[str]
     for folder in sorted(p for p in exported.iterdir() if p.is_dir()):
         if not any((folder / name).is_file() for name in ("metrics.json", "config.json")):
             continue
-        if (folder / "config.json").is_file() and not _finished(folder):
+        if (folder / "config.json").is_file() and run_state(folder) != "done":  # no checkpoint: its summary decides
             unfinished.append(folder.name)
             continue
         dest = grid / folder.name
@@ -706,14 +706,6 @@ def restore(exported: Path, grid: Path) -> tuple[list[str], list[str], list[str]
             provenance_path(dest).write_text((folder / "provenance.json").read_text().replace(GRID_MARK, here))
         restored.append(folder.name)
     return restored, kept, unfinished
-
-
-def _finished(run: Path) -> bool:
-    """An exported training that reached its config's episodes (its ``summary.json`` says so)."""
-    if not (run / "summary.json").is_file():
-        return False
-    counted = json.loads((run / "summary.json").read_text()).get("counters", {}).get("episodes", 0)
-    return counted >= json.loads((run / "config.json").read_text())["train"]["episodes"]
 
 
 def export(grid: Path, output: Path, resamples: int = 10_000, window: int = 25) -> dict[str, Path]:
