@@ -6,7 +6,8 @@ through pixel centres; row 0 is the top, column 0 the left. Defaults 160×120, 1
 (fx = 46.188 px, VFOV 104.82°), near 0.1 m, far 15 m. Camera frame FLU: optical axis = body +x,
 image right = body −y, image up = body +z. Output: z-depth (distance along the optical axis),
 float32 metres, ``(N, H, W)``; misses read ``far``, hits nearer than ``near`` read ``near`` and
-still occlude.
+still occlude. ``supersample = s > 1`` casts s×s rays per pixel (the intrinsics above scaled by
+s) and keeps the nearest: a min-pool of the finer image, so thin obstacles do not fall between rays.
 
 Poses are world poses of the camera: ``pos (N, 3)`` and ``quat (N, 4)`` wxyz (normalised in the
 kernel), float32 tensors on the scene's device. The kernel writes straight into a torch buffer
@@ -54,12 +55,16 @@ class DepthCamera:
         self.hfov_deg, self.near, self.far, self.validate = config.hfov_deg, config.near, config.far, validate
         self.noise = GaussianNoise(config.noise) if config.noise.active else None
         self._fx = (width / 2.0) / math.tan(math.radians(config.hfov_deg) / 2.0)
+        # The ray grid: s rays per pixel side with the same field of view (CameraConfig.supersample).
+        s = self.supersample = config.supersample
+        self._ray_shape = (height * s, width * s)
         N, dev = scene.num_envs, scene.device
-        self._buf = torch.empty(N, height, width, device=dev, dtype=torch.float32)
+        self._buf = torch.empty(N, *self._ray_shape, device=dev, dtype=torch.float32)
         self._pos = torch.zeros(N, 3, device=dev)
         self._quat = torch.zeros(N, 4, device=dev)
         self.accel = config.accel
-        self.bins = (ScreenBins(N, scene.geom_type.shape[1], width, height, scene.warp.device, bin_size, bin_capacity)
+        self.bins = (ScreenBins(N, scene.geom_type.shape[1], width * s, height * s, scene.warp.device, bin_size,
+                                bin_capacity)
                      if self.accel == "bins" else None)
         self._use_graph = cuda_graph and dev.type == "cuda"
         self._graph = None
@@ -97,7 +102,20 @@ class DepthCamera:
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float, float, float]:
+        """``(fx, fy, cx, cy, near, far)`` of the output image (whatever ``supersample`` is)."""
         return (self.fx, self.fy, self.cx, self.cy, self.near, self.far)
+
+    @property
+    def _ray_intrinsics(self) -> tuple[float, float, float, float, float, float]:
+        """The intrinsics of the ray grid: the output's scaled by ``supersample``. A pixel's s×s rays
+        are centred on the pixel, so the pooled image keeps :attr:`intrinsics`."""
+        s = self.supersample
+        return (self.fx * s, self.fy * s, self.cx * s, self.cy * s, self.near, self.far)
+
+    def _pool(self, rays: torch.Tensor, out: torch.Tensor) -> None:
+        """Each pixel of ``out`` := the nearest of its s×s rays in ``rays``."""
+        n, h, w, s = out.shape[0], self.height, self.width, self.supersample
+        torch.amin(rays.view(n, h, s, w, s), dim=(2, 4), out=out)
 
     # ------------------------------------------------------------------ rendering
 
@@ -138,10 +156,16 @@ class DepthCamera:
             out = torch.empty(shape, device=self.scene.device, dtype=torch.float32)
         if self._use_graph:
             self._render_graph(pos, quat)
-            out.copy_(self._buf)
+            if self.supersample == 1:
+                out.copy_(self._buf)
+            else:
+                self._pool(self._buf, out)
         else:
+            rays = out if self.supersample == 1 else self._buf
             render.launch_depth(self.scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
-                                self.intrinsics, wp.from_torch(out), bins=self.bins)
+                                self._ray_intrinsics, wp.from_torch(rays), bins=self.bins)
+            if self.supersample > 1:
+                self._pool(rays, out)
         if generator is not None:
             self.add_noise_(out, generator)
         return out
@@ -155,7 +179,7 @@ class DepthCamera:
 
     def _launch_buffers(self) -> None:
         render.launch_depth(self.scene, wp.from_torch(self._pos, dtype=wp.vec3),
-                            wp.from_torch(self._quat, dtype=wp.vec4), self.intrinsics, wp.from_torch(self._buf),
+                            wp.from_torch(self._quat, dtype=wp.vec4), self._ray_intrinsics, wp.from_torch(self._buf),
                             bins=self.bins)
 
     def _render_graph(self, pos: torch.Tensor, quat: torch.Tensor) -> None:
@@ -186,5 +210,6 @@ class DepthCamera:
         self._graph.replay()
 
     def __repr__(self) -> str:
-        return (f"DepthCamera({self.width}x{self.height}, hfov={self.hfov_deg}°, near={self.near}, "
+        rays = f", supersample={self.supersample}" if self.supersample > 1 else ""
+        return (f"DepthCamera({self.width}x{self.height}{rays}, hfov={self.hfov_deg}°, near={self.near}, "
                 f"far={self.far}, noise={self.config.noise}, accel={self.accel!r}, envs={self.scene.num_envs})")

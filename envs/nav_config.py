@@ -104,6 +104,12 @@ class CameraConfig:
     accel: str = "bins"
     """How rays find obstacles: "bins" (per-frame screen-space bins, the fast default) or "bvh"
     (the grouped BVH per ray). Same images."""
+    supersample: int = 1
+    """Rays per pixel side. 1: one ray through each pixel centre. s > 1: the camera casts an s×s
+    grid of rays inside every pixel (a W·s × H·s image with the same field of view) and each pixel
+    reads the nearest of its rays (a min-pool), so an obstacle thinner than the pixel spacing
+    still shows at its true depth instead of slipping between rays. The sensor noise is added to
+    the pooled image. Costs s² rays per pixel."""
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     """Sensor noise, in metres before clipping (paper §4.1: Gaussian, variance 0.1 m²)."""
     depth_period: int = 2
@@ -115,7 +121,7 @@ class CameraConfig:
     arrives). True: it shifts every control step, so between frames the last one appears twice."""
 
     def __post_init__(self):
-        for name in ("width", "height", "depth_period", "frame_stack"):
+        for name in ("width", "height", "supersample", "depth_period", "frame_stack"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
                 raise ConfigError(f"CameraConfig.{name} must be an int >= 1, got {value!r}")
