@@ -33,6 +33,18 @@ def test_cuda_matches_cpu_and_graph_replays_new_poses():
     assert cam_gpu._graph is not None  # the CUDA graph path was taken
 
 
+def test_supersampled_graph_replays_match_cpu():
+    cpu = Scene.forest(16, "medium", seed=3)
+    gpu = Scene.forest(16, "medium", seed=3, device="cuda")
+    config = CameraConfig(width=32, height=24, supersample=5)
+    cam_cpu, cam_gpu = DepthCamera(cpu, config), DepthCamera(gpu, config)
+    for seed in range(2):  # capture, then replay with new poses; the pooling runs after the graph
+        pos, quat = poses(16, seed)
+        out = cam_gpu.render(pos.cuda(), quat.cuda())
+        assert out.shape == (16, 24, 32) and close_fraction(out, cam_cpu.render(pos, quat)) >= 0.999
+    assert cam_gpu._graph is not None
+
+
 def test_set_geoms_on_cuda_keeps_the_graph_valid():
     gpu = Scene.forest(8, "simple", seed=0, device="cuda")
     cam = DepthCamera(gpu)
