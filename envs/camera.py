@@ -113,9 +113,14 @@ class DepthCamera:
         return (self.fx * s, self.fy * s, self.cx * s, self.cy * s, self.near, self.far)
 
     def _pool(self, rays: torch.Tensor, out: torch.Tensor) -> None:
-        """Each pixel of ``out`` := the nearest of its s×s rays in ``rays``."""
+        """Each pixel of ``out`` := the nearest of its s×s rays in ``rays`` (a copy when s = 1)."""
         n, h, w, s = out.shape[0], self.height, self.width, self.supersample
-        torch.amin(rays.view(n, h, s, w, s), dim=(2, 4), out=out)
+        if rays.data_ptr() == out.data_ptr():
+            return
+        if s == 1:
+            out.copy_(rays)
+        else:
+            torch.amin(rays.view(n, h, s, w, s), dim=(2, 4), out=out)
 
     # ------------------------------------------------------------------ rendering
 
@@ -156,16 +161,12 @@ class DepthCamera:
             out = torch.empty(shape, device=self.scene.device, dtype=torch.float32)
         if self._use_graph:
             self._render_graph(pos, quat)
-            if self.supersample == 1:
-                out.copy_(self._buf)
-            else:
-                self._pool(self._buf, out)
-        else:
+            self._pool(self._buf, out)
+        else:  # one ray per pixel renders straight into out
             rays = out if self.supersample == 1 else self._buf
             render.launch_depth(self.scene, wp.from_torch(pos, dtype=wp.vec3), wp.from_torch(quat, dtype=wp.vec4),
                                 self._ray_intrinsics, wp.from_torch(rays), bins=self.bins)
-            if self.supersample > 1:
-                self._pool(rays, out)
+            self._pool(rays, out)
         if generator is not None:
             self.add_noise_(out, generator)
         return out
