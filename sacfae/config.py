@@ -19,8 +19,8 @@ Presets (:data:`PRESETS`):
     ``paper``   Table 1 as written: 1200 episodes, 200 updates per finished episode, batch 256,
                 replay 25,600, 16 parallel envs on the ``medium`` forest; a GPU job.
     ``laptop``  the default of ``sacfae-train``: the paper's algorithm at a scale a 2-core CPU
-                trains in the ``medium`` forest (its levers and their measured effects are in
-                BENCHMARKS.md).
+                trains in the ``medium`` forest: 32×24 depth, each pixel the nearest of 5×5 rays
+                (its levers and their measured effects are in BENCHMARKS.md).
     ``laptop-card`` the ``laptop`` preset with the design card's schedule: a replay of about 50
                 episodes (7,000 transitions: 50 × the ~140-step mean training episode of laptop
                 runs) and 200 updates per finished episode, instead of 25,600 transitions (~180
@@ -347,6 +347,10 @@ _LAPTOP: dict[str, Any] = {
     "env.forest.density": "medium",
     "env.camera.width": 32,
     "env.camera.height": 24,
+    # 5×5 rays per pixel, each pixel the nearest (the paper's 160×120 ray grid pooled to 32×24):
+    # one ray per pixel misses thin trunks and branches between its rays. On training seeds 0–3
+    # it lifted medium SR from 0.40 to 0.57 and complex from 0.23 to 0.37 (BENCHMARKS.md).
+    "env.camera.supersample": 5,
     "env.task.regenerate_forest_on_reset": True,
     "env.task.initial_yaw": "goal",
     "collect.num_envs": 8,

@@ -33,6 +33,15 @@ def test_quick_and_smoke_use_an_empty_field_laptop_the_medium_forest():
     assert make_config("laptop").env.forest.density == "medium"
 
 
+def test_the_laptop_camera_casts_the_paper_ray_grid_pooled_to_32x24():
+    laptop, paper = make_config("laptop").env.camera, make_config("paper").env.camera
+    assert (laptop.width, laptop.height, laptop.supersample) == (32, 24, 5)
+    assert (laptop.width * laptop.supersample, laptop.height * laptop.supersample) == (paper.width, paper.height)
+    assert laptop.hfov_deg == paper.hfov_deg and paper.supersample == 1
+    # The laptop Table 2 grid ran before supersampling became the default: one ray per pixel.
+    assert make_config("laptop", {"env.camera.supersample": "1"}).env.camera.supersample == 1
+
+
 def test_overrides_dotted_and_nested():
     cfg = make_config("paper", {"collect.num_envs": "3", "optim": {"lr": 1e-3}, "train.tensorboard": "true",
                                 "env.camera.width": "64", "env": {"camera": {"height": 48}}})
