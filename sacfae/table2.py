@@ -23,7 +23,7 @@ the EGO- and FAST-style map planners (``sacfae.planners``), flown on the same ep
 the first run was trained with (``--env-from``: same start poses, goals, dynamics, sensor noise,
 ``task.initial_yaw``), ``OUT/eval_goal``; each planner once per ``--planner-cameras`` size
 (default: the learned rows' size and 160x120, the paper's camera; ``--env camera.width=..
---env camera.height=..`` on top of the run's env), ``OUT/eval_ego_32x24``, ``OUT/eval_ego_160x120``,
+--env camera.height=.. --env camera.supersample=1`` on top of the run's env: one ray per pixel), ``OUT/eval_ego_32x24``, ``OUT/eval_ego_160x120``,
 ``OUT/eval_fast_...``; with ``--planner-latency MS|measured`` each of those once more with the
 planner's compute latency (``OUT/eval_ego_32x24_latency60ms``; ``sacfae.planners.policy``).
 ``sacfae-evaluate --compare`` then writes ``OUT/comparison.md`` over every evaluation on disk,
@@ -199,7 +199,10 @@ def reference_rows(args) -> list[tuple[str, list[str]]]:
             rows.append((f"eval_{name}", ["--policy", name]))
             continue
         for w, h in args.planner_cameras:
-            camera = [] if (w, h) == args.train_camera else ["--env", f"camera.width={w}", "--env", f"camera.height={h}"]
+            # Another size is that camera as such, one ray per pixel, whatever the learned rows'
+            # supersampling (5x5 rays at 160x120 would be an 800x600 camera).
+            camera = [] if (w, h) == args.train_camera else ["--env", f"camera.width={w}", "--env", f"camera.height={h}",
+                                                             "--env", "camera.supersample=1"]
             base = f"eval_{name}_{w}x{h}"
             rows.append((base, ["--policy", name, *camera]))
             if args.planner_latency is not None:
@@ -293,7 +296,8 @@ def main(argv=None) -> Path:
         evals += [f for f in sorted(args.output.glob("eval_*")) if f not in evals and (f / "metrics.json").is_file()]
     # The planner rows at 160×120 differ from the learned rows in their camera by design (same
     # forests, starts and goals: tests/test_table2_export.py), which --compare would refuse.
-    compare = ["--compare", *map(str, evals), "--allow-mismatch", "env.camera.width,env.camera.height",
+    compare = ["--compare", *map(str, evals), "--allow-mismatch",
+               "env.camera.width,env.camera.height,env.camera.supersample",
                "--output", str(args.output)]
     print(f"sacfae-evaluate {shlex.join(compare)}")
     if not args.dry_run and evals:

@@ -74,7 +74,10 @@ def test_dry_run_lists_the_reference_rows_at_both_cameras_and_with_latency(tmp_p
     for row in ("eval_goal", "eval_ego_32x24", "eval_ego_160x120", "eval_fast_32x24", "eval_fast_160x120",
                 "eval_ego_32x24_latency60ms", "eval_fast_160x120_latency60ms"):
         assert f"--output {out / row} " in printed, row
-    assert "--env camera.width=160 --env camera.height=120" in printed
+    # the laptop preset's 5x5 rays per pixel stay with the learned rows' camera: 160x120 is one ray each
+    assert "--env camera.width=160 --env camera.height=120 --env camera.supersample=1" in printed
+    ego_32 = next(line for line in printed.splitlines() if f"--output {out / 'eval_ego_32x24'} " in line)
+    assert "camera.supersample" not in ego_32
     assert "--planner-latency 60 " in printed and f"--env-from {out / 'fae_seed0'}" in printed
     assert "--encoder rae_deep" in printed
 
