@@ -20,8 +20,10 @@ from sacfae.policies import RandomPolicy
 from sacfae.rollout import fly_wave
 from sacfae.run_log import read_csv
 
-LEARNED_MARGIN = 0.15
-"""SR margin over blind flight on held-out medium episodes that every measured laptop seed reached."""
+LEARNED_MARGIN = 0.30
+"""SR margin over blind flight on the main job's held-out medium episodes that every measured seed
+of today's laptop preset (5x5 rays per pixel) reached: +0.33 at worst (seed 0), on training seeds
+0-5 over two machines (BENCHMARKS.md, "The main job")."""
 
 
 def fly(policy, env, episodes=16, seed=20_000):
