@@ -271,9 +271,10 @@ def _check_config_matches_checkpoint(folder: Path) -> None:
     """A hand-edited ``config.json`` (``model.hidden=128``) cannot continue the checkpoint's
     networks: ``ConfigError`` naming the keys that differ."""
     from .checkpoint import load_checkpoint
-    from .config import config_to_dict
+    from .config import config_from_dict, config_to_dict
 
-    saved = _flat(load_checkpoint(folder)["config"])
+    # Read through the Config tree, as config.json is: a key newer than the checkpoint is its default.
+    saved = _flat(config_to_dict(config_from_dict(load_checkpoint(folder)["config"])))
     now = _flat(config_to_dict(read_run_config(folder)))
     differ = [k for k in sorted(set(saved) | set(now))
               if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k)]

@@ -265,6 +265,9 @@ class TrainConfig:
     """Training stops after this many finished episodes (the paper trains 1200)."""
     eval_every: int = 100
     """Run a greedy evaluation every this many finished episodes (0: only at the end)."""
+    eval_after: int = 0
+    """No periodic evaluation before this many finished episodes (the one at the end always
+    runs). Training is the same either way: evaluations fly their own envs and seeds."""
     eval_episodes: int = 10
     """Episodes per periodic greedy evaluation, 0 for none; the policy of the best one is kept
     (``best_policy.pt``)."""
@@ -291,7 +294,7 @@ class TrainConfig:
 
     def __post_init__(self):
         _positive_ints(self, "episodes", "log_every")
-        _non_negative_ints(self, "eval_every", "eval_episodes", "final_episodes", "checkpoint_every", "threads")
+        _non_negative_ints(self, "eval_every", "eval_after", "eval_episodes", "final_episodes", "checkpoint_every", "threads")
         _choice(self, "autocast", AUTOCASTS)
 
 
@@ -340,6 +343,9 @@ class Config:
 
 _SMALL_IMAGE = {"env.camera.width": 32, "env.camera.height": 24}
 
+_LAPTOP_CURRICULUM_EPISODES = 250
+"""Finished episodes over which the laptop preset's curriculum reaches full forests and goals."""
+
 _LAPTOP: dict[str, Any] = {
     # The paper's algorithm (SAC_FAE, actor cut from the encoder, reconstruction loss, replay of
     # 25,600 transitions, updates per finished episode) at a scale 2 CPU cores train in the
@@ -367,9 +373,13 @@ _LAPTOP: dict[str, Any] = {
     "optim.init_random_steps": 2000,
     "curriculum.start_fraction": 0.0,
     "curriculum.start_goal_radius": 6.0,
-    "curriculum.episodes": 250,
+    "curriculum.episodes": _LAPTOP_CURRICULUM_EPISODES,
     "train.episodes": 800,
     "train.eval_every": 50,
+    # No validation while the curriculum still thins the forests: in all 18 logged laptop runs the
+    # kept policy came from a validation after episode 400 and the earlier ones scored ≤ 0.30;
+    # skipping them saves ~2 min of a run and changes no training bit (BENCHMARKS.md).
+    "train.eval_after": _LAPTOP_CURRICULUM_EPISODES,
     # 64 validation episodes per evaluation: with 16, the kept policy was chosen on noise
     # (seed 1: 0.62 on 16 episodes, 0.35 on the 100 held-out ones; BENCHMARKS.md).
     "train.eval_episodes": 64,

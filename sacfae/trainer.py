@@ -7,7 +7,7 @@ training forests) -> **collect** (:meth:`Collector.collect` until
 (``optim.updates_per_episode × finished`` updates, capped by ``optim.max_updates_per_round``; none
 before the replay holds ``optim.min_replay``) -> **log** (a row every ``train.log_every`` rounds,
 and whenever an evaluation or a checkpoint is due) -> **evaluate** (every ``train.eval_every``
-episodes: greedy flights on fixed seeded episodes, the best policy kept as ``best_policy.pt``) ->
+episodes from ``train.eval_after`` on, and at the end: greedy flights on fixed seeded episodes, the best policy kept as ``best_policy.pt``) ->
 **checkpoint** (every ``train.checkpoint_every`` episodes, at the end and on Ctrl-C). Networks act
 in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
 
@@ -319,7 +319,8 @@ class Trainer:
                     return every > 0 and c["episodes"] // every > before // every
 
                 done, stop = c["episodes"] >= tc.episodes, self._stop_requested
-                evaluate = tc.eval_episodes > 0 and (crossed(tc.eval_every) or done)
+                evaluate = tc.eval_episodes > 0 and ((crossed(tc.eval_every) and c["episodes"] >= tc.eval_after)
+                                                     or done)
                 checkpoint = crossed(tc.checkpoint_every) or done or stop
                 if evaluate or checkpoint or c["rounds"] % tc.log_every == 0:
                     if evaluate:

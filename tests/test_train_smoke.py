@@ -7,7 +7,7 @@ import json
 import pytest
 import torch
 
-from sacfae.checkpoint import load_checkpoint, load_policy
+from sacfae.checkpoint import load_checkpoint, load_policy, save_checkpoint
 from sacfae.cli import EXIT_INTERRUPTED, parse_train_args, train_main
 from sacfae.run_log import read_csv
 
@@ -167,6 +167,40 @@ def test_a_seeded_run_is_repeated_exactly_on_the_same_machine(tmp_path):
                            "train.threads=1"]) == 0
         logs.append([{k: v for k, v in r.items() if not k.startswith("time/")} for r in read_csv(out / "progress.csv")])
     assert logs[0] == logs[1]
+
+
+def test_skipping_the_early_validations_leaves_training_unchanged(tmp_path):
+    """``train.eval_after`` only drops validations: the training columns of the log are the same
+    to the last bit, and the first validation row comes at the first crossing from eval_after on."""
+    logs = {}
+    for after in (0, 3):
+        out = tmp_path / f"after{after}"
+        assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--set", "train.threads=1",
+                           "--set", "train.eval_every=1", "--set", "train.episodes=6",
+                           "--set", f"train.eval_after={after}"]) == 0
+        logs[after] = read_csv(out / "progress.csv")
+    validated = {after: [r["train/episodes"] for r in rows if r.get("eval/success_rate") is not None]
+                 for after, rows in logs.items()}
+    assert validated[0][0] < 3 and min(validated[3]) >= 3 and len(validated[3]) < len(validated[0])
+
+    def training(rows):
+        return [{k: v for k, v in r.items() if k.startswith(("train/", "loss/", "reward/"))} for r in rows]
+    assert training(logs[0]) == training(logs[3])
+
+
+def test_a_run_from_before_a_config_key_existed_still_resumes(tmp_path):
+    """A checkpoint and config.json written before ``train.eval_after`` existed resume with its
+    default, as if the key had been there; the run goes on to the new episode count."""
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress"]) == 0
+    state = load_checkpoint(out)
+    del state["config"]["train"]["eval_after"]
+    save_checkpoint(out, {k: v for k, v in state.items() if k not in ("format", "format_version", "code_version")})
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["train"]["eval_after"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    summary = train(["--resume", str(out), "--episodes", "6", "--no-progress"])
+    assert summary["counters"]["episodes"] >= 6 and not summary["interrupted"]
 
 
 def test_the_closing_comparison_is_written_and_redone_after_a_resume(tmp_path):
