@@ -376,9 +376,10 @@ _LAPTOP: dict[str, Any] = {
     "curriculum.episodes": _LAPTOP_CURRICULUM_EPISODES,
     "train.episodes": 800,
     "train.eval_every": 50,
-    # No validation while the curriculum still thins the forests: in all 18 logged laptop runs the
-    # kept policy came from a validation after episode 400 and the earlier ones scored ≤ 0.30;
-    # skipping them saves ~2 min of a run and changes no training bit (BENCHMARKS.md).
+    # No validation while the curriculum still thins the forests: in all 18 laptop run logs
+    # kept (16 trainings, 2 resumed to 1,600 episodes) the kept policy came from a validation
+    # after episode 400 and the earlier ones scored <= 0.30; skipping them saves ~2 min of a run
+    # and changes no training bit (BENCHMARKS.md).
     "train.eval_after": _LAPTOP_CURRICULUM_EPISODES,
     # 64 validation episodes per evaluation: with 16, the kept policy was chosen on noise
     # (seed 1: 0.62 on 16 episodes, 0.35 on the 100 held-out ones; BENCHMARKS.md).
