@@ -5,8 +5,9 @@ A stage is a ``sacfae-train`` or ``sacfae-evaluate`` command and the folder it f
 (:func:`run_stage`) skips it when its results exist (a finished training, an evaluation's
 ``metrics.json``), resumes an unfinished training, and otherwise runs the command in this process.
 
-Provenance: every stage that runs appends a record (the command, the git commit and whether the
-work tree had uncommitted changes, the time, the host, the exit code) to
+Provenance: every stage that runs appends a record (the command, the git commit of the code it ran
+and whether that work tree had uncommitted changes, as of the process's first stage
+(:func:`loaded_code`), the time, the host, the exit code) to
 ``OUT/provenance/<stage folder name>.json``, so a resumed training lists every commit it ran at.
 It lives beside the stage folders, not in them, because a run folder may hold only its run's own
 files (``sacfae.run_folder``: anything else there stops ``--resume``). Stages kept from an earlier
@@ -28,7 +29,7 @@ from pathlib import Path
 from .checkpoint import CheckpointError, load_checkpoint
 from .cli import EXIT_INTERRUPTED, EXIT_TERMINATED, evaluate_main, train_main
 
-__all__ = ["Stage", "StageError", "StageInterrupted", "run_state", "run_stage", "git_commit", "provenance_path", "write_provenance",
+__all__ = ["Stage", "StageError", "StageInterrupted", "run_state", "run_stage", "git_commit", "loaded_code", "provenance_path", "write_provenance",
            "PROVENANCE"]
 
 PROVENANCE = "provenance"
@@ -105,14 +106,27 @@ def git_commit(root: Path = _ROOT) -> dict:
         return {"commit": None, "dirty": None}
 
 
+_LOADED_CODE: dict | None = None
+
+
+def loaded_code() -> dict:
+    """:func:`git_commit` as of this process's first stage: the code the stages run (modules are
+    loaded once), even when the checkout is committed to while they run."""
+    global _LOADED_CODE
+    if _LOADED_CODE is None:
+        _LOADED_CODE = git_commit()
+    return _LOADED_CODE
+
+
 def provenance_path(folder: Path) -> Path:
     """Where the provenance of the stage filling ``folder`` goes: ``<parent>/provenance/<name>.json``."""
     return folder.parent / PROVENANCE / f"{folder.name}.json"
 
 
 def write_provenance(folder: Path, command: str, argv: list[str], seconds: float | None = None,
-                     exit_code: int | None = None) -> Path:
-    """Append one record (command line, git commit, time, host) to :func:`provenance_path`."""
+                     exit_code: int | None = None, code: dict | None = None) -> Path:
+    """Append one record (command line, git commit, time, host) to :func:`provenance_path`.
+    ``code``: the :func:`git_commit` of the code the stage ran (default: the checkout's now)."""
     path = provenance_path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
     records = []
@@ -121,7 +135,7 @@ def write_provenance(folder: Path, command: str, argv: list[str], seconds: float
             records = json.loads(path.read_text())["runs"]
         except (ValueError, KeyError, TypeError):
             records = []
-    records.append({"command": f"{command} {shlex.join(argv)}", "argv": [command, *argv], **git_commit(),
+    records.append({"command": f"{command} {shlex.join(argv)}", "argv": [command, *argv], **(code or git_commit()),
                     "finished_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                     "seconds": None if seconds is None else round(seconds, 1), "exit_code": exit_code,
                     "host": platform.node(), "python": sys.version.split()[0]})
@@ -154,13 +168,14 @@ def run_stage(stage: Stage, label: str, episodes: int | None, device: str) -> fl
         return 0.0
     command = stage.command
     print(f"{label} {command} {shlex.join(argv)}", flush=True)
+    code = loaded_code()  # the checkout may move on while a long stage runs
     t0 = time.perf_counter()
     try:
         rc = train_main(argv) if stage.kind == "train" else evaluate_main(argv)
     except SystemExit as exc:  # argparse errors and explicit exits
         rc = 0 if exc.code is None else exc.code if isinstance(exc.code, int) else 2
     seconds = time.perf_counter() - t0
-    write_provenance(stage.folder, command, argv, seconds, rc)
+    write_provenance(stage.folder, command, argv, seconds, rc, code=code)
     if stage.kind == "train" and rc in (EXIT_INTERRUPTED, EXIT_TERMINATED):
         raise StageInterrupted(f"{label} {stage.folder.name} stopped after its checkpoint", rc)
     if rc:

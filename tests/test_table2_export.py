@@ -257,3 +257,20 @@ def test_restore_writes_the_rows_back_and_keeps_what_the_grid_has(tmp_path):
         run_stage(Stage("train", grid / "fae_seed0", []), "[1/1]", 1600, "cpu")
     with pytest.raises(FileNotFoundError, match="not an export"):
         restore(tmp_path / "grid", tmp_path / "other")
+
+
+def test_provenance_names_the_code_a_stage_ran_not_a_commit_made_while_it_ran(tmp_path, monkeypatch):
+    """Stages run in-process on the modules loaded at the start: a commit to the checkout while a
+    long training runs must not be recorded as the code it ran."""
+    from sacfae import table2_stages
+    from sacfae.table2_stages import Stage, StageError, run_stage
+
+    heads = iter([{"commit": "a" * 40, "dirty": False}, {"commit": "b" * 40, "dirty": False}])
+    monkeypatch.setattr(table2_stages, "git_commit", lambda: next(heads))
+    monkeypatch.setattr(table2_stages, "_LOADED_CODE", None)
+    for name in ("eval_fae_seed0", "eval_fae_seed1"):  # each exits 2 at once (a bad flag), after its record
+        with pytest.raises(StageError, match="exited with 2"):
+            run_stage(Stage("eval", tmp_path / name, ["--no-such-flag"]), "[1/2]", None, "cpu")
+    for name in ("eval_fae_seed0", "eval_fae_seed1"):
+        record = json.loads((tmp_path / "provenance" / f"{name}.json").read_text())["runs"][0]
+        assert record["commit"] == "a" * 40 and record["exit_code"] == 2
