@@ -185,3 +185,25 @@ def test_foreign_heads_fall_back_to_stock_sacloss():
     foreign = SACFAELoss(encoder, actor, critic, None, action_spec=spec)
     assert not foreign.fused
     assert_same_losses(foreign, foreign.reference_forward, 5)
+
+
+@pytest.mark.slow
+def test_compiled_update_matches_the_eager_one(monkeypatch):
+    """``train.compile=true`` (``torch.compile`` of the loss) computes the same losses and
+    gradients as the eager fused update. Inductor draws its own random numbers unless
+    ``fallback_random`` is set, so the check sets it: with it, the two paths see the same draws.
+    Slow: compiling the FAE loss takes minutes on a CPU (9 min beside three trainings)."""
+    import torch._inductor.config as inductor_config
+
+    monkeypatch.setattr(inductor_config, "fallback_random", True)
+    loss = build("fae")
+    data = batch()
+    ref, ref_grads = losses_and_grads(loss, loss.fused_forward, data)
+    new, new_grads = losses_and_grads(loss, torch.compile(loss), data)
+    for key in ref.keys():
+        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=1e-5, msg=key)
+    assert len(new_grads) == len(ref_grads)
+    for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
+        assert (g_new is None) == (g_ref is None), i
+        if g_ref is not None:
+            torch.testing.assert_close(g_new, g_ref, rtol=1e-3, atol=1e-5)
