@@ -188,18 +188,17 @@ def test_foreign_heads_fall_back_to_stock_sacloss():
 
 
 @pytest.mark.slow
-def test_compiled_update_matches_the_eager_one(monkeypatch):
+def test_compiled_update_matches_the_eager_one():
     """``train.compile=true`` (``torch.compile`` of the loss) computes the same losses and
-    gradients as the eager fused update. Inductor draws its own random numbers unless
-    ``fallback_random`` is set, so the check sets it: with it, the two paths see the same draws.
+    gradients as the eager fused update. Inductor draws its own random numbers unless its
+    ``fallback_random`` option is set, so the check sets it (``torch.compile``'s ``options``):
+    with it, the two paths see the same draws.
     Slow: compiling the FAE loss takes minutes on a CPU (9 min beside three trainings)."""
-    import torch._inductor.config as inductor_config
-
-    monkeypatch.setattr(inductor_config, "fallback_random", True)
     loss = build("fae")
     data = batch()
     ref, ref_grads = losses_and_grads(loss, loss.fused_forward, data)
-    new, new_grads = losses_and_grads(loss, torch.compile(loss), data)
+    compiled = torch.compile(loss, options={"fallback_random": True})
+    new, new_grads = losses_and_grads(loss, compiled, data)
     for key in ref.keys():
         torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=1e-5, msg=key)
     assert len(new_grads) == len(ref_grads)
