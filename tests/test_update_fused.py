@@ -82,21 +82,26 @@ def losses_and_grads(loss, forward, data):
     return out.detach(), grads
 
 
+def assert_same_update(loss, forward, reference, data, *, grad_rtol, atol=1e-6):
+    """``forward`` gives ``reference``'s loss terms (rtol 1e-5) and gradients (``grad_rtol``)."""
+    ref, ref_grads = losses_and_grads(loss, reference, data)
+    new, new_grads = losses_and_grads(loss, forward, data)
+    for key in ref.keys():
+        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=atol, msg=key)
+    assert len(new_grads) == len(ref_grads)
+    for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
+        assert (g_new is None) == (g_ref is None), i
+        if g_ref is not None:
+            torch.testing.assert_close(g_new, g_ref, rtol=grad_rtol, atol=atol)
+
+
 @pytest.mark.parametrize("name", ["fae", "rae", "cnn", "vit"])
 @pytest.mark.parametrize("loss_function", ["l2", "smooth_l1"])
 def test_fused_update_matches_stock_sacloss(name, loss_function):
     loss = build(name, loss_function)
     assert loss.fused
     data = batch()
-    ref, ref_grads = losses_and_grads(loss, loss.reference_forward, data)
-    new, new_grads = losses_and_grads(loss, loss.fused_forward, data)
-    for key in ref.keys():
-        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=1e-6, msg=key)
-    assert len(new_grads) == len(ref_grads)
-    for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
-        assert (g_new is None) == (g_ref is None), i
-        if g_ref is not None:
-            torch.testing.assert_close(g_new, g_ref, rtol=1e-4, atol=1e-6)
+    assert_same_update(loss, loss.fused_forward, loss.reference_forward, data, grad_rtol=1e-4)
 
 
 def test_fused_update_keeps_the_batchnorm_statistics_of_the_reference():
@@ -196,13 +201,5 @@ def test_compiled_update_matches_the_eager_one():
     Slow: compiling the FAE loss takes minutes on a CPU (9 min beside three trainings)."""
     loss = build("fae")
     data = batch()
-    ref, ref_grads = losses_and_grads(loss, loss.fused_forward, data)
     compiled = torch.compile(loss, options={"fallback_random": True})
-    new, new_grads = losses_and_grads(loss, compiled, data)
-    for key in ref.keys():
-        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=1e-5, msg=key)
-    assert len(new_grads) == len(ref_grads)
-    for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
-        assert (g_new is None) == (g_ref is None), i
-        if g_ref is not None:
-            torch.testing.assert_close(g_new, g_ref, rtol=1e-3, atol=1e-5)
+    assert_same_update(loss, compiled, loss.fused_forward, data, grad_rtol=1e-3, atol=1e-5)
