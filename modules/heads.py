@@ -231,7 +231,8 @@ def _stacked(seq: nn.Sequential, prefix: str, params: Mapping[str, torch.Tensor]
 
 
 def tanh_normal_rsample(loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor | None = None,
-                        high: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                        high: torch.Tensor | None = None, *,
+                        eps: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """A reparameterised draw of the actor's distribution and its log-probability, in plain ops.
 
     The same maths as :class:`DeviceTanhNormal`'s ``rsample_and_log_prob`` (TorchRL's
@@ -240,8 +241,10 @@ def tanh_normal_rsample(loc: torch.Tensor, scale: torch.Tensor, low: torch.Tenso
     log|d tanh/du| − log half]. Scored on u itself, never on an inverted action. ``low`` /
     ``high`` None means [−1, 1] (no affine term, as TanhNormal does); the caller decides that
     once (:attr:`ActorNet.unit_bounds`), so no call reads a value back from the device. Used by the fused update
-    (``sacfae.loss``); ``tests/test_update_fused.py`` checks it against TanhNormal."""
-    eps = torch.empty_like(loc).normal_()
+    (``sacfae.loss``); ``tests/test_update_fused.py`` checks it against TanhNormal. ``eps``: a
+    given ε of ``loc``'s shape instead of a draw (tests that must compare two paths without RNG)."""
+    if eps is None:
+        eps = torch.empty_like(loc).normal_()
     u = loc + eps * scale
     action = safetanh_noeps(u)
     log_prob = -((u - loc) ** 2) / (2 * scale**2) - scale.log() - _LOG_SQRT_2PI

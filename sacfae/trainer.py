@@ -65,17 +65,21 @@ TIME_KEYS = ("collect_s", "update_s", "updates_per_s", "env_steps_per_s", "elaps
 
 
 def make_update_step(loss, optimizer, *, compile: bool = False, cudagraphs: bool = False,
-                     autocast: str = "none"):
+                     autocast: str = "none", compile_options: dict | None = None):
     """``step(batch) -> detached loss TensorDict``: forward, one backward of the summed terms,
     one optimizer step. The target update stays outside (its every-2 schedule is host control
     flow, which a CUDA graph cannot hold).
 
-    ``compile``: ``torch.compile`` of the loss computation only (backward and step break graphs).
+    ``compile``: ``torch.compile`` of the loss computation only (backward and step break graphs);
+    ``compile_options``: its ``options`` (inductor's, e.g. ``{"fallback_random": True}``: random
+    ops through ATen's generator instead of inductor's own; the CUDA-graph test uses it).
     ``cudagraphs``: the whole step as one CUDA graph (tensordict's ``CudaGraphModule``; needs a
     CUDA device and an optimizer built with ``capturable=True``). ``autocast="bf16"``: bf16
     autocast around the loss computation.
     """
-    compute = torch.compile(loss) if compile else loss
+    if compile_options is not None and not compile:
+        raise ValueError("compile_options are torch.compile's options: they need compile=True")
+    compute = torch.compile(loss, options=compile_options) if compile else loss
     device_type = next(loss.parameters()).device.type
     if autocast not in ("none", "bf16"):
         raise ValueError(f"autocast={autocast!r} is not accepted; accepted: none, bf16")

@@ -1,34 +1,40 @@
 """The fused update (``SACFAELoss.fused_forward``) against its oracle, stock TorchRL ``SACLoss``
 (``SACFAELoss.reference_forward``): same losses, diagnostics and gradients within float tolerance,
 for every encoder, with terminal transitions and both critic losses; and its two building blocks
-(the stacked twin critic, the closed-form TanhNormal draw) against what they replace."""
+(the stacked twin critic, the closed-form TanhNormal draw) against what they replace; and the
+trainer's faster steps (``torch.compile``, one CUDA graph) against the eager step."""
 
 import copy
 
 import pytest
 import torch
+
+import sacfae.loss
 from tensordict import TensorDict
 from torchrl.data import Bounded
 
-from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, total_loss
+from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, total_loss
 from sacfae.config import LossConfig
 from sacfae.modules import factories as mf
 from sacfae.modules.heads import DeviceTanhNormal, make_actor, make_critic, tanh_normal_rsample
+from sacfae.trainer import make_update_step
 
 IN_SHAPE = (4, 16, 24)
 STATE_DIM, ACTION_DIM, FEATURES = 9, 4, 16
 SCALE = tuple([0.05] * STATE_DIM)
 
 
-def build(name="fae", loss_function="l2", goal_direction=True):
+def build(name="fae", loss_function="l2", goal_direction=True, device="cpu"):
+    """The same networks (initialised on the CPU from seed 0) on any ``device``."""
     torch.manual_seed(0)
-    spec = Bounded(-1.0, 1.0, (ACTION_DIM,))
+    spec = Bounded(-1.0, 1.0, (ACTION_DIM,), device=device)
     kw = {"stages": 2} if name == "fae" else {}
-    encoder = mf.make_encoder_module(name, IN_SHAPE, FEATURES, **kw)
-    decoder = mf.make_decoder_module(name, IN_SHAPE, FEATURES, **kw)
+    encoder = mf.make_encoder_module(name, IN_SHAPE, FEATURES, **kw).to(device)
+    decoder = mf.make_decoder_module(name, IN_SHAPE, FEATURES, **kw)  # None: no decoder (CNN, ViT)
+    decoder = decoder.to(device) if decoder is not None else None
     heads = {"hidden": 32, "depth": 2, "measurement_dim": 8, "state_scale": SCALE, "goal_direction": goal_direction}
-    actor = make_actor(FEATURES, STATE_DIM, spec, **heads)
-    critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, **heads)
+    actor = make_actor(FEATURES, STATE_DIM, Bounded(-1.0, 1.0, (ACTION_DIM,)), **heads).to(device)
+    critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, **heads).to(device)
     loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=spec,
                       config=LossConfig(loss_function=loss_function))
     loss.updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=1)
@@ -41,8 +47,8 @@ def build(name="fae", loss_function="l2", goal_direction=True):
     return loss
 
 
-def batch(b=12):
-    g = torch.Generator().manual_seed(1)
+def batch(b=12, seed=1, device="cpu"):
+    g = torch.Generator().manual_seed(seed)
     terminated = torch.zeros(b, 1, dtype=torch.bool)
     terminated[:3] = True
     return TensorDict({
@@ -56,7 +62,7 @@ def batch(b=12):
             "done": terminated.clone(),
             "terminated": terminated,
         },
-    }, [b])
+    }, [b]).to(device)
 
 
 def assert_same_losses(forward, reference, seed):
@@ -87,12 +93,14 @@ def assert_same_update(loss, forward, reference, data, *, grad_rtol, atol=1e-6):
     ref, ref_grads = losses_and_grads(loss, reference, data)
     new, new_grads = losses_and_grads(loss, forward, data)
     for key in ref.keys():
-        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=atol, msg=key)
+        torch.testing.assert_close(new[key], ref[key], rtol=1e-5, atol=atol,
+                                   msg=lambda m, key=key: f"{key}: {m}")
     assert len(new_grads) == len(ref_grads)
     for i, (g_new, g_ref) in enumerate(zip(new_grads, ref_grads)):
         assert (g_new is None) == (g_ref is None), i
         if g_ref is not None:
-            torch.testing.assert_close(g_new, g_ref, rtol=grad_rtol, atol=atol)
+            torch.testing.assert_close(g_new, g_ref, rtol=grad_rtol, atol=atol,
+                                       msg=lambda m, i=i: f"gradient {i}: {m}")
 
 
 @pytest.mark.parametrize("name", ["fae", "rae", "cnn", "vit"])
@@ -192,14 +200,85 @@ def test_foreign_heads_fall_back_to_stock_sacloss():
     assert_same_losses(foreign, foreign.reference_forward, 5)
 
 
-@pytest.mark.slow
-def test_compiled_update_matches_the_eager_one():
-    """``train.compile=true`` (``torch.compile`` of the loss) computes the same losses and
-    gradients as the eager fused update. Inductor draws its own random numbers unless its
-    ``fallback_random`` option is set, so the check sets it (``torch.compile``'s ``options``):
-    with it, the two paths see the same draws.
-    Slow: compiling the FAE loss takes minutes on a CPU (9 min beside three trainings)."""
-    loss = build("fae")
-    data = batch()
-    compiled = torch.compile(loss, options={"fallback_random": True})
-    assert_same_update(loss, compiled, loss.fused_forward, data, grad_rtol=1e-3, atol=1e-5)
+def exact_cudnn():
+    """cuDNN in fp32 (no TF32, whose 10-bit mantissa differs between two layouts of the same
+    convolution by ~1e-3) with deterministic algorithms: two paths of the same maths then agree
+    to float rounding. No effect on a CPU."""
+    return torch.backends.cudnn.flags(enabled=True, benchmark=False, deterministic=True, allow_tf32=False)
+
+
+def drawless_rsample(loc, scale, low=None, high=None):
+    """The actor's sample with a fixed ε (spread over [−2, 2]) for the random draw."""
+    eps = torch.linspace(-2.0, 2.0, loc.numel(), device=loc.device, dtype=loc.dtype).reshape(loc.shape)
+    return tanh_normal_rsample(loc, scale, low, high, eps=eps)
+
+
+@pytest.mark.parametrize("device", [pytest.param("cpu", marks=pytest.mark.slow),
+                                    pytest.param("cuda", marks=pytest.mark.gpu)])
+def test_compiled_update_matches_the_eager_one(device, monkeypatch):
+    """``train.compile=true`` (``torch.compile`` of the loss, as the trainer compiles it)
+    computes the same losses and gradients as the eager fused update, with inductor's CPU code
+    and with its CUDA (Triton) kernels. The actor's two draws get a fixed ε: inductor draws its
+    own random numbers, and on CUDA even its ``fallback_random`` option gave another critic loss
+    (4.89 against 4.53, H100), so a comparison with draws would not test the maths.
+    (:func:`test_compiled_loss_draws_give_the_eager_loss_distribution` tests the draws.)
+    Slow on a CPU: compiling the FAE loss takes minutes (9 min beside three trainings)."""
+    monkeypatch.setattr(sacfae.loss, "tanh_normal_rsample", drawless_rsample)
+    loss = build("fae", device=device)
+    data = batch(device=device)
+    compiled = torch.compile(loss)
+    with exact_cudnn():
+        assert_same_update(loss, compiled, loss.fused_forward, data, grad_rtol=1e-3, atol=1e-5)
+
+
+@pytest.mark.gpu
+def test_compiled_loss_draws_give_the_eager_loss_distribution():
+    """What ``train.compile=true`` really runs: inductor's own random numbers (no
+    ``fallback_random``), so the compiled loss sees other draws than the eager one. Over 64 seeds
+    each loss term's mean must agree with the eager mean within 5 standard errors of the
+    difference: a wrong distribution of the actor's draws (a scale, a missing tanh correction)
+    would move the actor and alpha terms by many."""
+    loss = build("fae", device="cuda")
+    data = batch(device="cuda")
+    compiled = torch.compile(loss)
+    loss.eval()  # BatchNorm in inference mode: every call sees the same network
+    draws = {"eager": [], "compiled": []}
+    with torch.no_grad():
+        for seed in range(64):
+            for name, fn in (("eager", loss.fused_forward), ("compiled", compiled)):
+                torch.manual_seed(seed)
+                out = fn(data)
+                draws[name].append(torch.stack([out[k].float() for k in LOSS_KEYS]))
+    eager, comp = torch.stack(draws["eager"]), torch.stack(draws["compiled"])
+    assert comp.std(0).gt(0).any(), "the compiled loss drew the same numbers for every seed"
+    se = (eager.var(0) / len(eager) + comp.var(0) / len(comp)).sqrt()
+    gap = (eager.mean(0) - comp.mean(0)).abs()
+    assert (gap <= 5 * se + 1e-6).all(), dict(zip(LOSS_KEYS, zip(gap.tolist(), se.tolist())))
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("compile", [False, True], ids=["eager", "compiled"])
+def test_cuda_graph_update_replays_the_eager_updates(compile):
+    """``train.cudagraphs=true``: the trainer's whole step (forward, backward, Adam) captured as
+    one CUDA graph and replayed does the eager step's updates. Twelve updates from the same
+    networks, batches and seed: the first five run eagerly (the graph's warm-up and capture),
+    the other seven are replays, whose random draws come from the same generator; every loss
+    term of every update and every parameter at the end must agree."""
+    steps, losses, params = {}, {}, {}
+    batches = [batch(seed=s, device="cuda") for s in range(12)]
+    for variant in ("eager", "graph"):
+        loss = build("fae", device="cuda")
+        optimizer = make_optimizer(loss, lr=3e-4, decoder_weight_decay=1e-7, capturable=True)
+        options = {"fallback_random": True} if compile else None
+        steps[variant] = make_update_step(loss, optimizer, cudagraphs=variant == "graph",
+                                          compile=compile, compile_options=options)
+        loss.train()
+        torch.manual_seed(11)
+        with exact_cudnn():
+            out = [steps[variant](b.clone()) for b in batches]
+        losses[variant] = torch.stack([torch.stack([o[k].float() for k in LOSS_KEYS]) for o in out])
+        params[variant] = [p.detach().clone() for g in loss.parameter_groups().values() for p in g]
+    assert steps["graph"].counter == 5, "the graph was not captured"  # then 7 replays
+    torch.testing.assert_close(losses["graph"], losses["eager"], rtol=1e-4, atol=1e-5)
+    for p_graph, p_eager in zip(params["graph"], params["eager"]):
+        torch.testing.assert_close(p_graph, p_eager, rtol=1e-4, atol=1e-5)
