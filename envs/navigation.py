@@ -81,6 +81,9 @@ env's ``observation_spec`` is built from it; code without an env (benchmarks, ex
 ACTION_DIM = 4
 """Entries of ``action``: (vx, vy, vz, yaw_rate) commands in [-1, 1] (``dynamics.action_to_command``)."""
 
+_MIN_QUERY = 1e-3
+"""Smallest clearance query (m) of the goal draw: ``goal_min_clearance`` may be 0, a query not."""
+
 EPISODE_KEYS = ("success", "crash", "timeout", "start_goal_distance", "path_length", "flight_time",
                 "mean_speed", "max_speed", "return", "length")
 
@@ -319,7 +322,13 @@ class ForestNavEnv(EnvBase):
         if cfg.regenerate_forest_on_reset:
             goal = cand[:, 0]  # the new forest keeps out a disc around it
         else:
-            clear = torch.stack([self.scene.clearance(cand[:, j].contiguous()) for j in range(k)], dim=1)
+            # Queried only up to the clearance asked for: a capped value still passes the test
+            # and every value below the cap is exact, so the picks are those of the full 10 m
+            # query, whose 20 m search box made these calls 3/4 of a 4,096-env step's GPU time
+            # (BENCHMARKS.md, "Environment"). The candidates are finite by construction.
+            cap = max(cfg.goal_min_clearance, _MIN_QUERY)
+            clear = torch.stack([self.scene.clearance(cand[:, j].contiguous(), max_distance=cap, validate=False)
+                                 for j in range(k)], dim=1)
             ok = clear >= cfg.goal_min_clearance
             # First acceptable candidate; if none is, the clearest one.
             pick = torch.where(ok.any(1), ok.float().argmax(1), clear.argmax(1))

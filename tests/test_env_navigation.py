@@ -314,6 +314,27 @@ def test_goals_on_circle_clear_of_obstacles():
     assert (env.scene.clearance(goal.contiguous()) >= 1.2).all()
 
 
+@pytest.mark.parametrize("min_clearance", [0.0, 1.2])
+def test_goal_draw_picks_what_the_full_clearance_query_picks(min_clearance):
+    """The goal draw queries clearance only up to ``goal_min_clearance``: its goals must be those
+    of the full (10 m) query, first candidate with the clearance asked for, else the clearest."""
+    task = {"goal_min_clearance": min_clearance, "goal_candidates": 6}
+    env = ForestNavEnv(num_envs=16, seed=3, task=task, forest={"density": "complex"})
+    env.reset()
+    state = env.rng.get_state()
+    _, _, goal = env._draw_episode_starts()
+    env.rng.set_state(state)
+    n, k, radius, alt = 16, 6, env.config.task.goal_radius, env.config.task.altitude
+    bearing = torch.rand(n, k, generator=env.rng) * (2 * math.pi)
+    cand = torch.stack([radius * torch.cos(bearing), radius * torch.sin(bearing), torch.full_like(bearing, alt)], -1)
+    clear = torch.stack([env.scene.clearance(cand[:, j].contiguous()) for j in range(k)], 1)
+    ok = clear >= min_clearance
+    pick = torch.where(ok.any(1), ok.float().argmax(1), clear.argmax(1))
+    assert torch.equal(goal, cand[torch.arange(n), pick])
+    if min_clearance > 0:  # the case where the cap matters: some candidates were refused
+        assert (~ok).any() and ok.any()
+
+
 def test_camera_acceleration_does_not_change_the_episode():
     """render_accel only changes how the camera finds obstacles: same observations, same rewards."""
     envs = [ForestNavEnv(num_envs=3, seed=5, camera={"accel": a}, forest={"density": "medium"}) for a in ("bins", "bvh")]
