@@ -21,6 +21,7 @@ import time
 import torch
 
 from sacfae.envs import ForestNavEnv
+from sacfae.envs.navigation import _MIN_QUERY
 
 
 def main():
@@ -42,11 +43,11 @@ def main():
     for n in args.sizes:
         env = ForestNavEnv(num_envs=n, seed=0, device=args.device, forest={"density": args.density},
                            validate_actions=False)
-        capped = env.scene.clearance
+        query = env.scene.clearance  # the scene's own method; the env's draw now passes the cap
         task = env.config.task
 
         def full(points, max_distance=10.0, validate=True):  # the query before the cap
-            return capped(points)
+            return query(points)
 
         gen = torch.Generator().manual_seed(0)
         td = env.reset()
@@ -55,9 +56,9 @@ def main():
             cand = [torch.stack([task.goal_radius * torch.cos(b), task.goal_radius * torch.sin(b),
                                  torch.full_like(b, task.altitude)], 1).to(args.device).contiguous()
                     for b in bearing.T]
-            cap = max(task.goal_min_clearance, 1e-3)
+            cap = max(task.goal_min_clearance, _MIN_QUERY)
             calls = {"full": lambda: [full(c) for c in cand],
-                     "capped": lambda: [capped(c, max_distance=cap, validate=False) for c in cand]}
+                     "capped": lambda: [query(c, max_distance=cap, validate=False) for c in cand]}
         else:
             def run_steps():
                 nonlocal td
@@ -76,7 +77,7 @@ def main():
         times = {"full": [], "capped": []}
         for _ in range(args.rounds):
             for name in ("full", "capped"):
-                env.scene.clearance = full if name == "full" else capped
+                env.scene.clearance = full if name == "full" else query
                 if cuda:
                     torch.cuda.synchronize()
                 t = clock()
@@ -84,7 +85,7 @@ def main():
                 if cuda:
                     torch.cuda.synchronize()
                 times[name].append((clock() - t) * 1e3 / max(args.steps, 1))
-        env.scene.clearance = capped
+        env.scene.clearance = query
         med = {k: statistics.median(v) for k, v in times.items()}
         what = (f"{task.goal_candidates} goal-candidate queries, ms" if args.steps == 0
                 else f"ms per env step ({statistics.mean(share):.0%} of steps with a reset)")

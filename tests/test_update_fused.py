@@ -8,11 +8,10 @@ import copy
 
 import pytest
 import torch
-
-import sacfae.loss
 from tensordict import TensorDict
 from torchrl.data import Bounded
 
+import sacfae.loss
 from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, total_loss
 from sacfae.config import LossConfig
 from sacfae.modules import factories as mf
