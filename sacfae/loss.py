@@ -332,7 +332,8 @@ class TargetUpdater:
 
 def make_optimizer(loss: SACFAELoss, *, lr: float, decoder_weight_decay: float,
                    capturable: bool = False) -> torch.optim.Adam:
-    """One Adam over every group (lr 3e-4, Table 1); the decoder's group has SAC-AE's weight
+    """One Adam over every group at ``lr`` (``optim.lr``: Table 1's 3e-4, 1e-3 in the laptop
+    presets); the decoder's group has SAC-AE's weight
     decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``). Fused (one kernel
     over all parameters: ~10 % of a small CPU update, measured); ``capturable=True`` for CUDA-graph
     capture of the step."""

@@ -42,6 +42,13 @@ def test_the_laptop_camera_casts_the_paper_ray_grid_pooled_to_32x24():
     assert make_config("laptop", {"env.camera.supersample": "1"}).env.camera.supersample == 1
 
 
+def test_the_laptop_presets_train_at_lr_1e3_the_paper_at_table_1s_3e4():
+    assert make_config("paper").optim.lr == 3e-4
+    assert make_config("laptop").optim.lr == make_config("laptop-card").optim.lr == 1e-3
+    # The runs before lr 1e-3 became the laptop default repeat with the old rate.
+    assert make_config("laptop", {"optim.lr": "3e-4"}).optim.lr == 3e-4
+
+
 def test_overrides_dotted_and_nested():
     cfg = make_config("paper", {"collect.num_envs": "3", "optim": {"lr": 1e-3}, "train.tensorboard": "true",
                                 "env.camera.width": "64", "env": {"camera": {"height": 48}}})

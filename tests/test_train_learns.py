@@ -20,10 +20,11 @@ from sacfae.policies import RandomPolicy
 from sacfae.rollout import fly_wave
 from sacfae.run_log import read_csv
 
-LEARNED_MARGIN = 0.30
+LEARNED_MARGIN = 0.40
 """SR margin over blind flight on the main job's held-out medium episodes that every measured seed
-of today's laptop preset (5x5 rays per pixel) reached: +0.33 at worst (seed 0), on training seeds
-0-5 over two machines (BENCHMARKS.md, "The main job")."""
+of today's laptop preset (5x5 rays per pixel, Adam at 1e-3) reached in its own closing
+comparison: +0.44 at worst (seed 2), on training seeds 0-2 and 4-8 (BENCHMARKS.md, "The main
+job"). At lr 3e-4 the preset's worst seed reached +0.33."""
 
 
 def fly(policy, env, episodes=16, seed=20_000):
