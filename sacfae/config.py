@@ -145,6 +145,9 @@ class LossConfig:
 class OptimConfig:
     lr: float = 3e-4
     """Adam learning rate for every network and for log α (Table 1)."""
+    lr_end: float | None = None
+    """Learning rate at the last of ``train.episodes`` finished episodes, reached linearly from
+    ``lr`` (:meth:`lr_at`); ``None`` keeps ``lr`` throughout (the paper's constant rate)."""
     batch_size: int = 256
     """Transitions per gradient update (Table 1)."""
     updates_per_episode: int = 200
@@ -160,9 +163,20 @@ class OptimConfig:
     def __post_init__(self):
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ConfigError(f"optim.lr={self.lr!r} must be a finite number > 0")
+        if self.lr_end is not None and (isinstance(self.lr_end, bool) or not isinstance(self.lr_end, (int, float))
+                                        or not (math.isfinite(self.lr_end) and self.lr_end > 0)):
+            raise ConfigError(f"optim.lr_end={self.lr_end!r} must be a finite number > 0, or null for a constant lr")
         _positive_ints(self, "batch_size")
         _non_negative_ints(self, "updates_per_episode", "max_updates_per_round", "init_random_steps",
                            "min_replay")
+
+    def lr_at(self, episodes_done: int, episodes: int) -> float:
+        """Adam's rate for the updates after ``episodes_done`` of ``episodes`` finished episodes:
+        ``lr`` at the start, ``lr_end`` (if set) at ``episodes`` and after, linear between."""
+        if self.lr_end is None:
+            return self.lr
+        progress = min(max(episodes_done / max(episodes, 1), 0.0), 1.0)
+        return self.lr + (self.lr_end - self.lr) * progress
 
 
 COLLECT_BACKENDS = ("local", "ray")
@@ -336,6 +350,9 @@ class Config:
         if self.curriculum.thins_forests and not self.env.task.regenerate_forest_on_reset:
             raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs "
                               "env.task.regenerate_forest_on_reset=true: forests are otherwise drawn once")
+        if self.optim.lr_end is not None and self.train.cudagraphs:
+            raise ConfigError(f"optim.lr_end={self.optim.lr_end!r} needs train.cudagraphs=false: a captured Adam "
+                              "step keeps the rate it was captured with")
         if self.curriculum.start_goal_radius > self.env.task.goal_radius:
             raise ConfigError(f"curriculum.start_goal_radius={self.curriculum.start_goal_radius!r} is beyond the "
                               f"task's env.task.goal_radius={self.env.task.goal_radius!r}")

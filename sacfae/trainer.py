@@ -229,6 +229,9 @@ class Trainer:
         if len(self.replay) < max(oc.min_replay, oc.batch_size):
             n = 0
         self.loss.train()
+        lr = oc.lr_at(self.counters["episodes"], self.cfg.train.episodes)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
         acc = None
         with timeit("update", sync=self._cuda):
             for _ in range(n):

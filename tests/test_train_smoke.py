@@ -332,3 +332,30 @@ def test_a_camera_size_the_encoder_cannot_take_is_refused_before_anything_is_wri
                                    "env.camera.height=6", "--output", str(out)])
     assert "env.camera.width=8, env.camera.height=6 do not fit model.encoder='fae'" in err
     assert "divisible by 8" in err and not out.exists()
+
+
+def test_optim_lr_end_sets_adams_rate_of_every_round_from_the_episodes_done(tmp_path, monkeypatch):
+    """``optim.lr_end``: before each round's updates every Adam group gets ``lr_at(episodes done)``,
+    falling from ``lr`` towards ``lr_end``; the checkpoint keeps the last rate used."""
+    from sacfae.trainer import Trainer
+
+    seen, update = [], Trainer.update
+
+    def recording(self, finished):
+        result = update(self, finished)
+        seen.append((self.counters["episodes"], {g["lr"] for g in self.optimizer.param_groups}))
+        return result
+
+    monkeypatch.setattr(Trainer, "update", recording)
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--episodes", "6",
+                       "--set", "optim.lr=1e-3", "--set", "optim.lr_end=1e-4"]) == 0
+    assert len(seen) >= 2
+    rates = []
+    for episodes, lrs in seen:
+        assert len(lrs) == 1, lrs  # every group, log alpha's too
+        rates.append(lrs.pop())
+        assert rates[-1] == pytest.approx(1e-3 + (1e-4 - 1e-3) * min(episodes / 6, 1.0))
+    assert rates == sorted(rates, reverse=True) and rates[0] < 1e-3 and rates[-1] == pytest.approx(1e-4)
+    saved = load_checkpoint(out)["optimizer"]["param_groups"]
+    assert [g["lr"] for g in saved] == pytest.approx([rates[-1]] * len(saved))
