@@ -350,9 +350,6 @@ class Config:
         if self.curriculum.thins_forests and not self.env.task.regenerate_forest_on_reset:
             raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs "
                               "env.task.regenerate_forest_on_reset=true: forests are otherwise drawn once")
-        if self.optim.lr_end is not None and self.train.cudagraphs:
-            raise ConfigError(f"optim.lr_end={self.optim.lr_end!r} needs train.cudagraphs=false: a captured Adam "
-                              "step keeps the rate it was captured with")
         if self.curriculum.start_goal_radius > self.env.task.goal_radius:
             raise ConfigError(f"curriculum.start_goal_radius={self.curriculum.start_goal_radius!r} is beyond the "
                               f"task's env.task.goal_radius={self.env.task.goal_radius!r}")

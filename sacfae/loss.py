@@ -345,3 +345,17 @@ def make_optimizer(loss: SACFAELoss, *, lr: float, decoder_weight_decay: float,
     params = [p for g in param_groups for p in g["params"]]
     fused = bool(params) and len({p.device.type for p in params}) == 1
     return torch.optim.Adam(param_groups, lr=lr, fused=fused or None, capturable=capturable)
+
+
+def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    """Every group's rate to ``lr`` (``optim.lr_end``'s schedule). A capturable optimizer's rate
+    is kept in a one-element tensor on the parameters' device, written in place, so that a CUDA
+    graph captured after the first call reads each new rate (a float would be baked into it)."""
+    for group in optimizer.param_groups:
+        current = group["lr"]
+        if isinstance(current, torch.Tensor):
+            current.fill_(lr)
+        elif group.get("capturable", False):
+            group["lr"] = torch.tensor(lr, dtype=torch.float32, device=group["params"][0].device)
+        else:
+            group["lr"] = lr

@@ -41,7 +41,7 @@ from .checkpoint import load_checkpoint, save_checkpoint
 from .builders import build_collector
 from .config import Config, config_to_dict, save_config
 from .envs.rewards import REWARD_TERMS
-from .loss import LOSS_KEYS, total_loss
+from .loss import LOSS_KEYS, set_learning_rate, total_loss
 from .metrics import summarize
 from .rollout import fly_wave
 from .run_folder import RunFolder
@@ -229,9 +229,8 @@ class Trainer:
         if len(self.replay) < max(oc.min_replay, oc.batch_size):
             n = 0
         self.loss.train()
-        lr = oc.lr_at(self.counters["episodes"], self.cfg.train.episodes)
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr
+        if oc.lr_end is not None:
+            set_learning_rate(self.optimizer, oc.lr_at(self.counters["episodes"], self.cfg.train.episodes))
         acc = None
         with timeit("update", sync=self._cuda):
             for _ in range(n):

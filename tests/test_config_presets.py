@@ -91,8 +91,6 @@ def test_the_lr_decays_linearly_to_lr_end_at_the_last_episode_and_stays():
     optim = make_config("laptop", {"optim.lr_end": 1e-4}).optim
     assert [optim.lr_at(e, 800) for e in (0, 400, 800, 1600)] == pytest.approx([1e-3, 5.5e-4, 1e-4, 1e-4])
     assert make_config("laptop").optim.lr_end is None and make_config("laptop").optim.lr_at(800, 800) == 1e-3
-    with pytest.raises(ConfigError, match="optim.lr_end=0.0001 needs train.cudagraphs=false"):
-        make_config("laptop", {"optim.lr_end": 1e-4, "train.cudagraphs": True})
 
 
 def test_unknown_preset():

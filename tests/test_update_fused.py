@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded
 
 import sacfae.loss
-from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, total_loss
+from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, set_learning_rate, total_loss
 from sacfae.config import LossConfig
 from sacfae.modules import factories as mf
 from sacfae.modules.heads import DeviceTanhNormal, make_actor, make_critic, tanh_normal_rsample
@@ -281,3 +281,41 @@ def test_cuda_graph_update_replays_the_eager_updates(compile):
     torch.testing.assert_close(losses["graph"], losses["eager"], rtol=1e-4, atol=1e-5)
     for p_graph, p_eager in zip(params["graph"], params["eager"]):
         torch.testing.assert_close(p_graph, p_eager, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.gpu
+def test_a_captured_update_follows_a_changing_learning_rate():
+    """``optim.lr_end`` with ``train.cudagraphs=true``: the rate changes before each update
+    (:func:`set_learning_rate`, in place in a tensor) and the replayed graph must use each new
+    rate as the eager steps do; a rate baked into the graph at capture would leave the parameters
+    elsewhere after the seven replays."""
+    params = {}
+    batches = [batch(seed=s, device="cuda") for s in range(12)]
+    for variant in ("eager", "graph"):
+        loss = build("fae", device="cuda")
+        optimizer = make_optimizer(loss, lr=1e-3, decoder_weight_decay=1e-7, capturable=True)
+        step = make_update_step(loss, optimizer, cudagraphs=variant == "graph")
+        loss.train()
+        torch.manual_seed(11)
+        with exact_cudnn():
+            for i, b in enumerate(batches):
+                set_learning_rate(optimizer, 1e-3 * 0.7 ** i)
+                step(b.clone())
+        params[variant] = [p.detach().clone() for g in loss.parameter_groups().values() for p in g]
+    for p_graph, p_eager in zip(params["graph"], params["eager"]):
+        torch.testing.assert_close(p_graph, p_eager, rtol=1e-4, atol=1e-5)
+
+
+def test_set_learning_rate_writes_a_capturable_rate_in_place():
+    """A capturable Adam gets its rate as a one-element tensor, then only written in place (the
+    object a CUDA graph captured); any other optimizer keeps a float."""
+    p = torch.nn.Parameter(torch.zeros(3))
+    capturable = torch.optim.Adam([p], lr=1e-3, capturable=True)
+    set_learning_rate(capturable, 5e-4)
+    held = capturable.param_groups[0]["lr"]
+    assert isinstance(held, torch.Tensor) and held.item() == pytest.approx(5e-4)
+    set_learning_rate(capturable, 2e-4)
+    assert capturable.param_groups[0]["lr"] is held and held.item() == pytest.approx(2e-4)
+    plain = torch.optim.Adam([p], lr=1e-3)
+    set_learning_rate(plain, 2e-4)
+    assert plain.param_groups[0]["lr"] == 2e-4
