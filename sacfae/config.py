@@ -147,7 +147,8 @@ class OptimConfig:
     """Adam learning rate for every network and for log α (Table 1)."""
     lr_end: float | None = None
     """Learning rate at the last of ``train.episodes`` finished episodes, reached linearly from
-    ``lr`` (:meth:`lr_at`); ``None`` keeps ``lr`` throughout (the paper's constant rate)."""
+    ``lr`` (:meth:`lr_at`); ``None`` keeps ``lr`` throughout (the paper's constant rate). 1e-3 to 1e-4
+    in the laptop preset flew medium lower than the constant 1e-3 on three seeds (BENCHMARKS.md)."""
     batch_size: int = 256
     """Transitions per gradient update (Table 1)."""
     updates_per_episode: int = 200
