@@ -103,7 +103,8 @@ class ModelConfig:
 @dataclass(frozen=True)
 class LossConfig:
     gamma: float = 0.95
-    """Discount factor γ (Table 1)."""
+    """Discount factor γ (Table 1). 0.98 in the laptop preset flew medium lower and slower than 0.95
+    on three seeds (BENCHMARKS.md)."""
     loss_function: str = "l2"
     """Critic regression loss passed to ``SACLoss``: ``l2`` is SAC-AE's MSE on each Q head
     (TorchRL's default is smooth-L1)."""
