@@ -3,7 +3,6 @@ every lever run under results/*/a/ (run from the repository root: python results
 import csv
 import glob
 import json
-import math
 import os
 import statistics as st
 
@@ -25,8 +24,7 @@ with open(os.path.join(out, "pairs.csv"), "w", newline="") as f:
     w.writerows(rows)
 d = [r["difference"] for r in rows]
 x, y = [r["kept_validation_sr"] for r in rows], [r["evaluation_medium_sr"] for r in rows]
-mx, my = st.mean(x), st.mean(y)
-corr = sum((a - mx) * (b - my) for a, b in zip(x, y)) / math.sqrt(sum((a - mx) ** 2 for a in x) * sum((b - my) ** 2 for b in y))
+corr = st.correlation(x, y)
 summary = {"runs": len(rows), "mean_difference": round(st.mean(d), 4), "sd_difference": round(st.stdev(d), 4),
            "runs_below": sum(v < 0 for v in d), "correlation": round(corr, 3)}
 json.dump(summary, open(os.path.join(out, "summary.json"), "w"), indent=2)
