@@ -287,6 +287,14 @@ class TrainConfig:
     eval_episodes: int = 10
     """Episodes per periodic greedy evaluation, 0 for none; the policy of the best one is kept
     (``best_policy.pt``)."""
+    revalidate_top: int = 0
+    """At the end of training, fly the policies of the best this-many periodic evaluations again on
+    ``revalidate_episodes`` fresh episodes (other seeds than the periodic ones) and keep the one
+    with the best success rate over all the episodes it flew (0: keep the best periodic one). The
+    best of a dozen noisy evaluations is biased upward: over 20 laptop runs the kept policy flew
+    medium 0.067 below its kept evaluation (BENCHMARKS.md)."""
+    revalidate_episodes: int = 0
+    """Fresh episodes each re-validated policy flies (``revalidate_top``); 0 with it 0."""
     final_episodes: int = 0
     """Seeded episodes of the closing comparison (``sacfae.evaluation``: the kept policy beside
     the blind goal-seeking controller on the same forests, never trained on), 0 for none."""
@@ -311,7 +319,14 @@ class TrainConfig:
     def __post_init__(self):
         _positive_ints(self, "episodes", "log_every")
         _non_negative_ints(self, "eval_every", "eval_after", "eval_episodes", "final_episodes", "checkpoint_every", "threads")
+        _non_negative_ints(self, "revalidate_top", "revalidate_episodes")
         _choice(self, "autocast", AUTOCASTS)
+        if (self.revalidate_top > 0) != (self.revalidate_episodes > 0):
+            raise ConfigError(f"TrainConfig.revalidate_top={self.revalidate_top} and revalidate_episodes="
+                              f"{self.revalidate_episodes} must both be 0 (off) or both >= 1")
+        if self.revalidate_top and not self.eval_episodes:
+            raise ConfigError(f"TrainConfig.revalidate_top={self.revalidate_top} re-flies the periodic "
+                              "evaluations' policies: it needs eval_episodes >= 1")
 
 
 @dataclass(frozen=True)

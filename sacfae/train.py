@@ -128,10 +128,16 @@ def print_summary(summary: dict) -> None:
     if asked is not None and c["episodes"] > asked:
         print(f"  ({asked} asked: training stops after the round that reaches them, and a round counts every "
               f"episode that ended in it, at least {per_round}, so {c['episodes']} finished)")
-    best = summary.get("best_eval")
+    best, rows = summary.get("best_eval"), summary.get("revalidation")
     if best and best["success_rate"] >= 0:
-        print(f"best periodic greedy evaluation: success {best['success_rate']:.2f}, return {best['return']:.1f} "
-              f"(policy in {summary['folder']}/{BEST_POLICY})")
+        where = "" if rows else f" (policy in {summary['folder']}/{BEST_POLICY})"
+        print(f"best periodic greedy evaluation: success {best['success_rate']:.2f}, return {best['return']:.1f}{where}")
+    if rows:
+        print("re-validated on fresh episodes (success rate: periodic evaluation, fresh, over all its episodes):")
+        for r in rows:
+            kept = f"  <- kept in {summary['folder']}/{BEST_POLICY}" if r["kept"] else ""
+            print(f"  episode {r['episodes']:5d}: {r['evaluation_success_rate']:.2f}, {r['revalidation_success_rate']:.2f}, "
+                  f"{r['success_rate']:.2f} over {r['episodes_flown']}{kept}")
     final = summary.get("final")
     if final and "skipped" not in final:
         print("closing comparison on the same seeded episodes (forests never trained on), SR [95% interval]:")

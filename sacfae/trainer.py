@@ -8,7 +8,10 @@ training forests) -> **collect** (:meth:`Collector.collect` until
 before the replay holds ``optim.min_replay``) -> **log** (a row every ``train.log_every`` rounds,
 and whenever an evaluation or a checkpoint is due) -> **evaluate** (every ``train.eval_every``
 episodes from ``train.eval_after`` on, and at the end: greedy flights on fixed seeded episodes, the best policy kept as ``best_policy.pt``) ->
-**checkpoint** (every ``train.checkpoint_every`` episodes, at the end and on Ctrl-C). Networks act
+**checkpoint** (every ``train.checkpoint_every`` episodes, at the end and on Ctrl-C). With
+``train.revalidate_top`` the policies of the best few evaluations are kept in memory (and in the
+checkpoint), and once training is done each flies ``train.revalidate_episodes`` fresh episodes
+(``REVALIDATE_SEED_OFFSET``); the best over all its episodes becomes ``best_policy.pt``. Networks act
 in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
 
 Hot path: loss terms are accumulated on the device; values reach the host once per log row.
@@ -28,6 +31,7 @@ once with ``SystemExit(128 + signal)`` (130 / 143), no traceback, the last check
 from __future__ import annotations
 
 import contextlib
+import heapq
 import signal
 import threading
 import time
@@ -47,11 +51,14 @@ from .rollout import fly_wave
 from .run_folder import RunFolder
 from .run_log import RunLogger, plot_learning_curve
 
-__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
+__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "REVALIDATE_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
 
 EVAL_SEED_OFFSET = 10_000
 """The periodic evaluation's episodes come from seeds ``seed + EVAL_SEED_OFFSET + wave``: other
 forests than training's, the same ones at every evaluation (so evaluations compare)."""
+REVALIDATE_SEED_OFFSET = 20_000
+"""The re-validation's episodes (``train.revalidate_top``) come from seeds
+``seed + REVALIDATE_SEED_OFFSET + wave``: forests neither training nor the periodic evaluation flew."""
 RESUME_SEED_STRIDE = 7919
 """A resumed run re-seeds its env with ``seed + RESUME_SEED_STRIDE × rounds`` (a prime: the
 streams of different resume points do not line up)."""
@@ -140,6 +147,8 @@ class Trainer:
         self.update_step = make_update_step(loss, optimizer, compile=cfg.train.compile,
                                             cudagraphs=cfg.train.cudagraphs, autocast=cfg.train.autocast)
         self.best_eval = (-1.0, -float("inf"))  # (success rate, return) of the best evaluation
+        self.candidates: list[dict] = []  # the best train.revalidate_top evaluations' policies
+        self.revalidation: list[dict] | None = None  # what re-validating them gave, once done
         self._stop_requested = False
         self._cuda = self.loss.sac.log_alpha.is_cuda
         if run.resumed:
@@ -163,6 +172,8 @@ class Trainer:
             "updater_calls": self.updater.calls,
             "counters": dict(self.counters),
             "best_eval": list(self.best_eval),
+            "candidates": self.candidates,
+            "revalidation": self.revalidation,
             "rng": {"torch": torch.get_rng_state(),
                     **({"cuda": torch.cuda.get_rng_state()} if torch.cuda.is_available() else {})},
         }
@@ -174,6 +185,8 @@ class Trainer:
         self.updater.calls = int(payload["updater_calls"])
         self.counters.update(payload["counters"])
         self.best_eval = tuple(payload["best_eval"])
+        self.candidates = list(payload.get("candidates", []))  # absent in checkpoints from before the key
+        self.revalidation = payload.get("revalidation")
         torch.set_rng_state(payload["rng"]["torch"].cpu())
         if "cuda" in payload["rng"] and torch.cuda.is_available():
             torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
@@ -201,6 +214,61 @@ class Trainer:
         save_checkpoint(self.folder / BEST_POLICY, {k: state[k] for k in ("config", "specs", "policy", "counters",
                                                                            "best_eval")})
         return True
+
+    def _policy_state(self) -> dict:
+        """The acting networks' state (weights and BatchNorm statistics), copied to the host."""
+        return {name: {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
+                for name, module in (("encoder", self.agent.encoder), ("actor", self.agent.actor))}
+
+    def _load_policy_state(self, policy: dict) -> None:
+        self.agent.encoder.load_state_dict(policy["encoder"])
+        self.agent.actor.load_state_dict(policy["actor"])
+
+    def keep_candidate(self, result: dict[str, float]) -> None:
+        """Hold this evaluation's policy if it is among the best ``train.revalidate_top`` so far
+        (success rate, then return; the earlier one wins a tie)."""
+        top = self.cfg.train.revalidate_top
+        if not top:
+            return
+        self.revalidation = None  # a new round ran: an earlier re-validation no longer covers the run
+        candidate = {"episodes": int(self.counters["episodes"]), "success_rate": float(result["success_rate"]),
+                     "return": float(result["return"]), "counters": dict(self.counters),
+                     "policy": self._policy_state()}
+        self.candidates = heapq.nlargest(top, [*self.candidates, candidate],
+                                         key=lambda c: (c["success_rate"], c["return"], -c["episodes"]))
+
+    def revalidate(self) -> list[dict]:
+        """Fly every held policy on ``train.revalidate_episodes`` fresh episodes; keep in
+        ``best_policy.pt`` the one with the best success rate (then return) over all the episodes
+        it flew, the periodic evaluation's and these. The networks end as they were (the last
+        policy, which the checkpoint holds). Returns one row per candidate, best first."""
+        tc = self.cfg.train
+        last, rows = self._policy_state(), []
+        try:
+            for candidate in self.candidates:
+                self._load_policy_state(candidate["policy"])
+                fresh = self._fly(tc.revalidate_episodes, self.cfg.seed + REVALIDATE_SEED_OFFSET)
+                n0, n1 = tc.eval_episodes, tc.revalidate_episodes
+                rows.append({"episodes": candidate["episodes"],
+                             "evaluation_success_rate": candidate["success_rate"],
+                             "revalidation_success_rate": fresh["success_rate"],
+                             "success_rate": (n0 * candidate["success_rate"] + n1 * fresh["success_rate"]) / (n0 + n1),
+                             "return": (n0 * candidate["return"] + n1 * fresh["return"]) / (n0 + n1),
+                             "episodes_flown": n0 + n1, "kept": False})
+        finally:
+            self._load_policy_state(last)
+        if not rows:
+            return rows
+        order = sorted(range(len(rows)), key=lambda i: (-rows[i]["success_rate"], -rows[i]["return"],
+                                                        rows[i]["episodes"]))
+        rows = [rows[i] for i in order]
+        rows[0]["kept"] = True
+        chosen = self.candidates[order[0]]
+        state = self.state()
+        save_checkpoint(self.folder / BEST_POLICY, {
+            "config": state["config"], "specs": state["specs"], "policy": chosen["policy"],
+            "counters": chosen["counters"], "best_eval": [rows[0]["success_rate"], rows[0]["return"]]})
+        return rows
 
     # ------------------------------------------------------------------ the steps of a round
     def schedule(self) -> float:
@@ -242,12 +310,16 @@ class Trainer:
 
     def evaluate(self) -> dict[str, float]:
         """Greedy flights on ``train.eval_episodes`` fixed seeded episodes (``EVAL_SEED_OFFSET``)."""
+        return self._fly(self.cfg.train.eval_episodes, self.cfg.seed + EVAL_SEED_OFFSET)
+
+    def _fly(self, episodes: int, first_seed: int) -> dict[str, float]:
+        """Greedy flights on ``episodes`` episodes of the evaluation env, wave ``w`` seeded ``first_seed + w``."""
         self.loss.eval()
         n = self.eval_env.batch_size[0]
         flights, wave = [], 0
-        while len(flights) < self.cfg.train.eval_episodes:
-            count = min(n, self.cfg.train.eval_episodes - len(flights))
-            flights += fly_wave(self.eval_env, self.policy, count, seed=self.cfg.seed + EVAL_SEED_OFFSET + wave)
+        while len(flights) < episodes:
+            count = min(n, episodes - len(flights))
+            flights += fly_wave(self.eval_env, self.policy, count, seed=first_seed + wave)
             wave += 1
         return summarize([f.stats for f in flights], self.cfg.env.task.success_radius)
 
@@ -332,6 +404,7 @@ class Trainer:
                     if evaluate:
                         last_eval = self.evaluate()
                         self.save_if_best(last_eval)
+                        self.keep_candidate(last_eval)
                     self.log_row(window, fraction, last_eval if evaluate else None)
                     window = _RowWindow()
                     if checkpoint:
@@ -343,10 +416,15 @@ class Trainer:
                                     refresh=False)
                 if stop:
                     break
+            if (tc.revalidate_top and self.revalidation is None and not self._stop_requested
+                    and c["episodes"] >= tc.episodes):
+                self.revalidation = self.revalidate()
+                self.checkpoint()
         bar.close()
         self.logger.close()
         png = plot_learning_curve(self.logger.path, self.folder / "learning_curve.png")
         return {"folder": str(self.folder), "counters": dict(c), "eval": last_eval,
                 "interrupted": c["episodes"] < tc.episodes, "stopped_by": self.stopped_by,
                 "best_eval": {"success_rate": self.best_eval[0], "return": self.best_eval[1]},
+                "revalidation": self.revalidation,
                 "learning_curve": str(png)}

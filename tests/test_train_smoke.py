@@ -62,6 +62,9 @@ def test_smoke_run_then_resume(tmp_path):
     (["--set", "loss.gamma=2"], "loss.gamma=2.0 must lie in (0, 1)"),
     (["--set", "train.eval_episodes=-1"], "TrainConfig.eval_episodes=-1 must be an integer >= 0"),
     (["--set", "optim.lr"], "--set 'optim.lr': expected KEY=VALUE"),
+    (["--set", "train.revalidate_top=2"], "revalidate_top=2 and revalidate_episodes=0 must both be 0 (off)"),
+    (["--set", "train.revalidate_top=2", "--set", "train.revalidate_episodes=4", "--set", "train.eval_episodes=0"],
+     "it needs eval_episodes >= 1"),
     (["--device", "tpu"], "accepted: auto, cpu"),
     (["--device", "cuda:abc"], "accepted: auto, cpu, cuda, cuda:<index>"),
     (["--device", "mps"], "accepted: auto, cpu"),
@@ -359,3 +362,62 @@ def test_optim_lr_end_sets_adams_rate_of_every_round_from_the_episodes_done(tmp_
     assert rates == sorted(rates, reverse=True) and rates[0] < 1e-3 and rates[-1] == pytest.approx(1e-4)
     saved = load_checkpoint(out)["optimizer"]["param_groups"]
     assert [g["lr"] for g in saved] == pytest.approx([rates[-1]] * len(saved))
+
+
+REVALIDATE = ["--preset", "smoke", "--no-progress", "--episodes", "8", "--set", "train.threads=1",
+              "--set", "train.eval_every=1", "--set", "train.eval_episodes=3"]
+
+
+def _same_state(a: dict, b: dict) -> bool:
+    return all(a[m].keys() == b[m].keys() and all(torch.equal(a[m][k], b[m][k]) for k in a[m])
+               for m in ("encoder", "actor"))
+
+
+def test_revalidation_keeps_the_best_over_all_episodes_and_leaves_training_unchanged(tmp_path):
+    """``train.revalidate_top``: the candidates are the best evaluations of the log; each flies
+    the fresh episodes; ``best_policy.pt`` holds the one best over all its episodes; training and
+    the last networks are those of the same run without it, to the last bit."""
+    plain, checked = tmp_path / "plain", tmp_path / "revalidated"
+    assert train_main([*REVALIDATE, "--output", str(plain)]) == 0
+    summary = train([*REVALIDATE, "--output", str(checked), "--set", "train.revalidate_top=3",
+                     "--set", "train.revalidate_episodes=4"])
+
+    def training(folder):
+        return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in read_csv(folder / "progress.csv")]
+    assert training(plain) == training(checked)
+    state = load_checkpoint(checked)
+    assert _same_state(state["policy"], load_checkpoint(plain)["policy"])  # the last policy, restored
+
+    evaluations = [r for r in read_csv(checked / "progress.csv") if r.get("eval/success_rate") is not None]
+    best = sorted(evaluations, key=lambda r: (-r["eval/success_rate"], -r["eval/return"], r["train/episodes"]))[:3]
+    rows = summary["revalidation"]
+    assert sorted(r["episodes"] for r in rows) == sorted(int(r["train/episodes"]) for r in best)
+    assert [c["episodes"] for c in state["candidates"]] == [int(r["train/episodes"]) for r in best]
+    assert sum(r["kept"] for r in rows) == 1 and rows[0]["kept"]
+    for r in rows:
+        assert 0.0 <= r["revalidation_success_rate"] <= 1.0 and r["episodes_flown"] == 7
+        assert r["success_rate"] == pytest.approx((3 * r["evaluation_success_rate"] + 4 * r["revalidation_success_rate"]) / 7)
+    assert [(r["success_rate"], r["return"]) for r in rows] == sorted(
+        ((r["success_rate"], r["return"]) for r in rows), reverse=True)
+    kept = next(c for c in state["candidates"] if c["episodes"] == rows[0]["episodes"])
+    policy = load_checkpoint(checked / "best_policy.pt")
+    assert _same_state(policy["policy"], kept["policy"])
+    assert policy["counters"]["episodes"] == kept["episodes"]
+    assert state["revalidation"] == rows
+
+
+def test_a_run_stopped_before_its_revalidation_does_it_on_resume(tmp_path, capsys):
+    """A checkpoint of a finished run whose re-validation had not run (killed in it): ``--resume``
+    flies it, and gives what the uninterrupted run gave; the printout names the kept episode."""
+    out = tmp_path / "run"
+    argv = [*REVALIDATE, "--output", str(out), "--set", "train.revalidate_top=2", "--set", "train.revalidate_episodes=3"]
+    first = train(argv)["revalidation"]
+    state = load_checkpoint(out)
+    state["revalidation"] = None
+    save_checkpoint(out, {k: v for k, v in state.items() if k not in ("format", "format_version", "code_version")})
+    (out / "best_policy.pt").unlink()
+    capsys.readouterr()
+    again = train(["--resume", str(out), "--no-progress"])["revalidation"]
+    assert again == first
+    assert load_checkpoint(out / "best_policy.pt")["counters"]["episodes"] == first[0]["episodes"]
+    assert f"episode {first[0]['episodes']:5d}" in capsys.readouterr().out
