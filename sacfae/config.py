@@ -295,6 +295,12 @@ class TrainConfig:
     medium 0.067 below its kept evaluation (BENCHMARKS.md)."""
     revalidate_episodes: int = 0
     """Fresh episodes each re-validated policy flies (``revalidate_top``); 0 with it 0."""
+    policy_average: float = 0.0
+    """0: the periodic evaluations fly (and keep) the live policy. Else the decay per update of an
+    exponential moving average of the acting networks (encoder and actor weights and BatchNorm
+    statistics, e.g. 0.9995: a horizon of ~2,000 updates, 20 laptop episodes): the evaluations
+    fly and keep the averaged policy, while collection and the updates use the live one (training
+    is the same either way)."""
     final_episodes: int = 0
     """Seeded episodes of the closing comparison (``sacfae.evaluation``: the kept policy beside
     the blind goal-seeking controller on the same forests, never trained on), 0 for none."""
@@ -324,6 +330,10 @@ class TrainConfig:
         if (self.revalidate_top > 0) != (self.revalidate_episodes > 0):
             raise ConfigError(f"TrainConfig.revalidate_top={self.revalidate_top} and revalidate_episodes="
                               f"{self.revalidate_episodes} must both be 0 (off) or both >= 1")
+        if not (isinstance(self.policy_average, (int, float)) and not isinstance(self.policy_average, bool)
+                and 0.0 <= self.policy_average < 1.0):
+            raise ConfigError(f"TrainConfig.policy_average={self.policy_average!r} must lie in [0, 1) "
+                              "(0: off; else the moving average's decay per update)")
         if self.revalidate_top and not self.eval_episodes:
             raise ConfigError(f"TrainConfig.revalidate_top={self.revalidate_top} re-flies the periodic "
                               "evaluations' policies: it needs eval_episodes >= 1")

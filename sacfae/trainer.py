@@ -11,7 +11,9 @@ episodes from ``train.eval_after`` on, and at the end: greedy flights on fixed s
 **checkpoint** (every ``train.checkpoint_every`` episodes, at the end and on Ctrl-C). With
 ``train.revalidate_top`` the policies of the best few evaluations are kept in memory (and in the
 checkpoint), and once training is done each flies ``train.revalidate_episodes`` fresh episodes
-(``REVALIDATE_SEED_OFFSET``); the best over all its episodes becomes ``best_policy.pt``. Networks act
+(``REVALIDATE_SEED_OFFSET``); the best over all its episodes becomes ``best_policy.pt``. With
+``train.policy_average`` every update also moves a moving average of the acting networks
+(:class:`PolicyAverage`), and the evaluations fly and keep that averaged policy instead. Networks act
 in ``eval()`` mode (BatchNorm running statistics) and train in ``train()`` mode.
 
 Hot path: loss terms are accumulated on the device; values reach the host once per log row.
@@ -51,7 +53,7 @@ from .rollout import fly_wave
 from .run_folder import RunFolder
 from .run_log import RunLogger, plot_learning_curve
 
-__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "REVALIDATE_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
+__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "PolicyAverage", "REVALIDATE_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
 
 EVAL_SEED_OFFSET = 10_000
 """The periodic evaluation's episodes come from seeds ``seed + EVAL_SEED_OFFSET + wave``: other
@@ -134,6 +136,33 @@ class _RowWindow:
         self.transitions += stats.transitions
 
 
+class PolicyAverage:
+    """An exponential moving average of modules' state (``train.policy_average``): after each
+    update, every floating tensor of the state (weights and BatchNorm statistics) moves
+    ``1 - decay`` of the way to the live one; integer buffers (BatchNorm's batch count) are
+    copied. Starts from the live state."""
+
+    def __init__(self, modules: dict, decay: float):
+        self.decay = decay
+        self.live = {name: m.state_dict() for name, m in modules.items()}  # views of the live storage
+        self.state = {name: {k: v.detach().clone() for k, v in sd.items()} for name, sd in self.live.items()}
+        pairs = [(self.state[n][k], v) for n, sd in self.live.items() for k, v in sd.items()]
+        self._avg = [a for a, v in pairs if v.is_floating_point()]
+        self._src = [v for a, v in pairs if v.is_floating_point()]
+        self._copy = [(a, v) for a, v in pairs if not v.is_floating_point()]
+
+    @torch.no_grad()
+    def update(self) -> None:
+        torch._foreach_lerp_(self._avg, self._src, 1.0 - self.decay)
+        for a, v in self._copy:
+            a.copy_(v)
+
+    def load_state_dict(self, state: dict) -> None:
+        for name, sd in state.items():
+            for k, v in sd.items():
+                self.state[name][k].copy_(v)
+
+
 class Trainer:
     """Runs Algorithm 1 for ``cfg.train.episodes`` finished episodes into the locked ``run`` folder."""
 
@@ -149,6 +178,8 @@ class Trainer:
         self.best_eval = (-1.0, -float("inf"))  # (success rate, return) of the best evaluation
         self.candidates: list[dict] = []  # the best train.revalidate_top evaluations' policies
         self.revalidation: list[dict] | None = None  # what re-validating them gave, once done
+        self.average = (PolicyAverage({"encoder": agent.encoder, "actor": agent.actor}, cfg.train.policy_average)
+                        if cfg.train.policy_average else None)
         self._stop_requested = False
         self._cuda = self.loss.sac.log_alpha.is_cuda
         if run.resumed:
@@ -174,6 +205,7 @@ class Trainer:
             "best_eval": list(self.best_eval),
             "candidates": self.candidates,
             "revalidation": self.revalidation,
+            "policy_average": None if self.average is None else self.average.state,
             "rng": {"torch": torch.get_rng_state(),
                     **({"cuda": torch.cuda.get_rng_state()} if torch.cuda.is_available() else {})},
         }
@@ -187,6 +219,8 @@ class Trainer:
         self.best_eval = tuple(payload["best_eval"])
         self.candidates = list(payload.get("candidates", []))  # absent in checkpoints from before the key
         self.revalidation = payload.get("revalidation")
+        if self.average is not None:
+            self.average.load_state_dict(payload["policy_average"])
         torch.set_rng_state(payload["rng"]["torch"].cpu())
         if "cuda" in payload["rng"] and torch.cuda.is_available():
             torch.cuda.set_rng_state(payload["rng"]["cuda"].cpu())
@@ -223,6 +257,20 @@ class Trainer:
     def _load_policy_state(self, policy: dict) -> None:
         self.agent.encoder.load_state_dict(policy["encoder"])
         self.agent.actor.load_state_dict(policy["actor"])
+
+    @contextlib.contextmanager
+    def evaluated_policy(self):
+        """The networks as the evaluations fly them: the moving average swapped in for the block
+        (``train.policy_average``), else the live ones; the live state is back afterwards."""
+        if self.average is None:
+            yield
+            return
+        live = self._policy_state()
+        self._load_policy_state(self.average.state)
+        try:
+            yield
+        finally:
+            self._load_policy_state(live)
 
     def keep_candidate(self, result: dict[str, float]) -> None:
         """Hold this evaluation's policy if it is among the best ``train.revalidate_top`` so far
@@ -304,6 +352,8 @@ class Trainer:
             for _ in range(n):
                 losses = self.update_step(self.replay.sample())
                 self.updater.step()
+                if self.average is not None:
+                    self.average.update()
                 acc = losses if acc is None else acc + losses
         self.counters["updates"] += n
         return None if acc is None else acc / n
@@ -402,9 +452,10 @@ class Trainer:
                 checkpoint = crossed(tc.checkpoint_every) or done or stop
                 if evaluate or checkpoint or c["rounds"] % tc.log_every == 0:
                     if evaluate:
-                        last_eval = self.evaluate()
-                        self.save_if_best(last_eval)
-                        self.keep_candidate(last_eval)
+                        with self.evaluated_policy():
+                            last_eval = self.evaluate()
+                            self.save_if_best(last_eval)
+                            self.keep_candidate(last_eval)
                     self.log_row(window, fraction, last_eval if evaluate else None)
                     window = _RowWindow()
                     if checkpoint:

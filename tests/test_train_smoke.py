@@ -62,6 +62,7 @@ def test_smoke_run_then_resume(tmp_path):
     (["--set", "loss.gamma=2"], "loss.gamma=2.0 must lie in (0, 1)"),
     (["--set", "train.eval_episodes=-1"], "TrainConfig.eval_episodes=-1 must be an integer >= 0"),
     (["--set", "optim.lr"], "--set 'optim.lr': expected KEY=VALUE"),
+    (["--set", "train.policy_average=1"], "TrainConfig.policy_average=1.0 must lie in [0, 1)"),
     (["--set", "train.revalidate_top=2"], "revalidate_top=2 and revalidate_episodes=0 must both be 0 (off)"),
     (["--set", "train.revalidate_top=2", "--set", "train.revalidate_episodes=4", "--set", "train.eval_episodes=0"],
      "it needs eval_episodes >= 1"),
@@ -421,3 +422,90 @@ def test_a_run_stopped_before_its_revalidation_does_it_on_resume(tmp_path, capsy
     assert again == first
     assert load_checkpoint(out / "best_policy.pt")["counters"]["episodes"] == first[0]["episodes"]
     assert f"episode {first[0]['episodes']:5d}" in capsys.readouterr().out
+
+
+def test_policy_average_is_the_hand_computed_moving_average():
+    """Two updates of a module with BatchNorm: every float tensor is ``decay * avg + (1 - decay) *
+    live``, the integer batch count is copied; the live module is untouched."""
+    from sacfae.trainer import PolicyAverage
+
+    net = torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.BatchNorm1d(3))
+    start = {k: v.clone() for k, v in net.state_dict().items()}
+    average = PolicyAverage({"net": net}, decay=0.75)
+    expected = {k: v.clone().double() for k, v in start.items() if v.is_floating_point()}
+    for step in range(2):
+        with torch.no_grad():
+            for p in net.parameters():
+                p.add_(torch.randn_like(p))
+        net.train()
+        net(torch.randn(5, 2))  # moves BatchNorm's running statistics and its batch count
+        average.update()
+        for k, v in net.state_dict().items():
+            if v.is_floating_point():
+                expected[k] = 0.75 * expected[k] + 0.25 * v.double()
+    for k, v in average.state["net"].items():
+        if v.is_floating_point():
+            torch.testing.assert_close(v.double(), expected[k], rtol=1e-6, atol=1e-7)
+        else:
+            assert torch.equal(v, net.state_dict()[k]) and int(v) == 2
+    assert not torch.equal(average.state["net"]["0.weight"], net.state_dict()["0.weight"])
+
+
+AVERAGE = ["--preset", "smoke", "--no-progress", "--episodes", "6", "--set", "train.threads=1",
+           "--set", "train.eval_every=2"]
+
+
+def test_the_averaged_policy_is_flown_and_kept_while_training_stays_the_same(tmp_path, monkeypatch):
+    """``train.policy_average``: training columns and the last networks as without it; with a
+    decay of ~0 the average is the live policy, so the evaluations match the plain run's to the
+    bit (the swap itself changes nothing); with 0.9 each evaluation flies the average of that
+    moment, not the live networks, and the kept policy is the average of its evaluation."""
+    from sacfae.trainer import Trainer
+
+    flown, evaluate = {}, Trainer.evaluate
+
+    def recording(self):
+        if self.average is not None:
+            flown[int(self.counters["episodes"])] = (self._policy_state(), {
+                n: {k: v.detach().cpu().clone() for k, v in sd.items()} for n, sd in self.average.state.items()})
+        return evaluate(self)
+
+    monkeypatch.setattr(Trainer, "evaluate", recording)
+    runs = {}
+    for name, decay in (("plain", None), ("zero", 1e-12), ("slow", 0.9)):
+        flown.clear()
+        out = tmp_path / name
+        extra = [] if decay is None else ["--set", f"train.policy_average={decay}"]
+        assert train_main([*AVERAGE, "--output", str(out), *extra]) == 0
+        runs[name] = out
+    assert len(flown) >= 2
+
+    def columns(folder, prefixes):
+        return [{k: v for k, v in r.items() if k.startswith(prefixes)} for r in read_csv(folder / "progress.csv")]
+    training = ("train/", "loss/", "reward/")
+    assert columns(runs["plain"], training) == columns(runs["zero"], training) == columns(runs["slow"], training)
+    assert columns(runs["plain"], ("eval/",)) == columns(runs["zero"], ("eval/",))
+    last = load_checkpoint(runs["plain"])["policy"]
+    assert _same_state(load_checkpoint(runs["slow"])["policy"], last)  # the live networks are back
+    for acting, average in flown.values():
+        assert _same_state(acting, average)
+    kept = load_checkpoint(runs["slow"] / "best_policy.pt")
+    assert _same_state(kept["policy"], flown[kept["counters"]["episodes"]][0])
+    assert not _same_state(kept["policy"], last)
+
+
+def test_a_resumed_run_goes_on_from_its_saved_average(tmp_path, monkeypatch):
+    from sacfae.trainer import PolicyAverage
+
+    out = tmp_path / "run"
+    assert train_main([*AVERAGE, "--output", str(out), "--episodes", "4", "--set", "train.policy_average=0.9"]) == 0
+    saved = load_checkpoint(out)["policy_average"]
+    loaded, load = [], PolicyAverage.load_state_dict
+
+    def recording(self, state):
+        load(self, state)
+        loaded.append({n: {k: v.clone() for k, v in sd.items()} for n, sd in self.state.items()})
+
+    monkeypatch.setattr(PolicyAverage, "load_state_dict", recording)
+    assert train_main(["--resume", str(out), "--episodes", "6", "--no-progress"]) == 0
+    assert len(loaded) == 1 and _same_state(loaded[0], saved)
