@@ -56,19 +56,28 @@ def flown_policy(grid: Path, row: str) -> str | None:
 def _run_cost(run: Path, policy: str | None) -> dict:
     """Counters of a training folder (a summary left by an earlier stop is not read) and, for the
     policy the row flew, the validation it was chosen at: the best one (success rate, then
-    return, the earliest of equals, as ``sacfae.trainer`` keeps it) or the last one."""
+    return, the earliest of equals, as ``sacfae.trainer`` keeps it), the one its re-validation
+    kept (``train.revalidate_top``: the success rate over all the episodes it flew), or the last one."""
     out: dict = {"run": run.name, "policy": policy}
     summary = run / "summary.json"
+    revalidated = None
     if ended(run):
-        counters = json.loads(summary.read_text()).get("counters", {})
+        finished = json.loads(summary.read_text())
+        counters = finished.get("counters", {})
         out.update({k: counters.get(k) for k in ("episodes", "updates", "env_steps", "elapsed_s")})
+        revalidated = next((r for r in finished.get("revalidation") or [] if r.get("kept")), None)
     log = run / "progress.csv"
     if log.is_file():
         evals = [r for r in read_csv(log) if "eval/success_rate" in r]
         out["validation"] = [{"episodes": r.get("train/episodes"), "elapsed_s": r.get("time/elapsed_s"),
                               "updates": r.get("train/updates"), "success_rate": r["eval/success_rate"]}
                              for r in evals]
-        if evals and policy in ("best", "last"):
+        if evals and policy == "best" and revalidated is not None:
+            at = next((r for r in evals if r.get("train/episodes") == revalidated["episodes"]), {})
+            out["kept"] = {"episodes": revalidated["episodes"], "elapsed_s": at.get("time/elapsed_s"),
+                           "validation_success_rate": revalidated["success_rate"],
+                           "revalidation_episodes": revalidated["episodes_flown"]}
+        elif evals and policy in ("best", "last"):
             kept = (max(evals, key=lambda r: (r["eval/success_rate"], r.get("eval/return", float("-inf"))))
                     if policy == "best" else evals[-1])
             out["kept"] = {"episodes": kept.get("train/episodes"), "elapsed_s": kept.get("time/elapsed_s"),
@@ -165,7 +174,9 @@ def markdown(names: Sequence[str], items: Sequence[dict], costs: Sequence[Sequen
 
             def cell(v, fmt="{:,.0f}"):
                 return "—" if v is None else fmt.format(v)
+            over = (f" (over {kept['revalidation_episodes']} episodes, re-validated)"
+                    if kept.get("revalidation_episodes") else "")
             lines.append(f"| {name} | {c['seed']} | {cell(c.get('episodes'))} | {cell(c.get('updates'))} | "
                          f"{cell(c.get('elapsed_s'))} | {c.get('policy') or 'not recorded'} | {cell(kept.get('episodes'))} | "
-                         f"{cell(kept.get('validation_success_rate'), '{:.2f}')} | {cell(kept.get('elapsed_s'))} |")
+                         f"{cell(kept.get('validation_success_rate'), '{:.2f}')}{over} | {cell(kept.get('elapsed_s'))} |")
     return "\n".join(lines) + "\n"

@@ -119,6 +119,23 @@ def test_the_run_cost_names_the_policy_flown_and_its_validation(tmp_path):
     assert "updates" not in _run_cost(run, "best")
 
 
+def test_a_revalidated_run_names_the_policy_its_revalidation_kept(tmp_path):
+    """``train.revalidate_top``: the kept policy is the re-validation's choice, not the best
+    periodic validation, and its SR is the one over all the episodes it flew."""
+    from sacfae.settings_compare import _run_cost
+
+    run = tmp_path / "fae_seed0"
+    run.mkdir()
+    (run / "progress.csv").write_text(
+        "train/episodes,time/elapsed_s,eval/success_rate,eval/return\n50,100,0.7,1.0\n100,200,0.6,2.0\n")
+    (run / "summary.json").write_text(json.dumps({"counters": {"episodes": 100}, "revalidation": [
+        {"episodes": 100, "success_rate": 0.65, "episodes_flown": 160, "kept": True},
+        {"episodes": 50, "success_rate": 0.55, "episodes_flown": 160, "kept": False}]}))
+    assert _run_cost(run, "best")["kept"] == {"episodes": 100, "elapsed_s": 200, "validation_success_rate": 0.65,
+                                              "revalidation_episodes": 160}
+    assert _run_cost(run, "last")["kept"]["episodes"] == 100
+
+
 def test_recipe_refuses_an_output_inside_an_input(tmp_path, capsys):
     recipe = load_recipe("compare_settings")
     a = _grid(tmp_path / "a", ["eval_rae_seed0"])
