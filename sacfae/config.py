@@ -292,7 +292,9 @@ class TrainConfig:
     ``revalidate_episodes`` fresh episodes (other seeds than the periodic ones) and keep the one
     with the best success rate over all the episodes it flew (0: keep the best periodic one). The
     best of a dozen noisy evaluations is biased upward: over 20 laptop runs the kept policy flew
-    medium 0.067 below its kept evaluation (BENCHMARKS.md)."""
+    medium 0.067 below its kept evaluation (BENCHMARKS.md). With 3 and 128 (and 32-episode
+    periodic evaluations) on laptop seeds 4-6 it kept the default's policy on two seeds and
+    flew level on average (medium -0.01), so the laptop preset leaves it off."""
     revalidate_episodes: int = 0
     """Fresh episodes each re-validated policy flies (``revalidate_top``); 0 with it 0."""
     policy_average: float = 0.0
@@ -300,7 +302,8 @@ class TrainConfig:
     exponential moving average of the acting networks (encoder and actor weights and BatchNorm
     statistics, e.g. 0.9995: a horizon of ~2,000 updates, 20 laptop episodes): the evaluations
     fly and keep the averaged policy, while collection and the updates use the live one (training
-    is the same either way)."""
+    is the same either way). On a GPU, three laptop runs to ~550 episodes: the averaged
+    policy's evaluations higher and steadier than the live one's, its best level (BENCHMARKS.md)."""
     final_episodes: int = 0
     """Seeded episodes of the closing comparison (``sacfae.evaluation``: the kept policy beside
     the blind goal-seeking controller on the same forests, never trained on), 0 for none."""
