@@ -136,8 +136,8 @@ def print_summary(summary: dict) -> None:
         print("re-validated on fresh episodes (success rate: periodic evaluation, fresh, over all its episodes):")
         for r in rows:
             kept = f"  <- kept in {summary['folder']}/{BEST_POLICY}" if r["kept"] else ""
-            print(f"  episode {r['episodes']:5d}: {r['evaluation_success_rate']:.2f}, {r['revalidation_success_rate']:.2f}, "
-                  f"{r['success_rate']:.2f} over {r['episodes_flown']}{kept}")
+            print(f"  episode {r['episodes']:5d}: {r['evaluation_success_rate']:.2f}, "
+                  f"{r['revalidation_success_rate']:.2f}, {r['success_rate']:.2f} over {r['episodes_flown']}{kept}")
     final = summary.get("final")
     if final and "skipped" not in final:
         print("closing comparison on the same seeded episodes (forests never trained on), SR [95% interval]:")

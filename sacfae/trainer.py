@@ -53,7 +53,8 @@ from .rollout import fly_wave
 from .run_folder import RunFolder
 from .run_log import RunLogger, plot_learning_curve
 
-__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "PolicyAverage", "REVALIDATE_SEED_OFFSET", "RESUME_SEED_STRIDE", "Trainer", "make_update_step", "log_keys"]
+__all__ = ["BEST_POLICY", "EVAL_SEED_OFFSET", "PolicyAverage", "REVALIDATE_SEED_OFFSET", "RESUME_SEED_STRIDE",
+           "Trainer", "make_update_step", "log_keys"]
 
 EVAL_SEED_OFFSET = 10_000
 """The periodic evaluation's episodes come from seeds ``seed + EVAL_SEED_OFFSET + wave``: other
