@@ -154,7 +154,8 @@ class PolicyAverage:
 
     @torch.no_grad()
     def update(self) -> None:
-        torch._foreach_lerp_(self._avg, self._src, 1.0 - self.decay)
+        for a, v in zip(self._avg, self._src):
+            a.lerp_(v, 1.0 - self.decay)
         for a, v in self._copy:
             a.copy_(v)
 
