@@ -145,9 +145,9 @@ class PolicyAverage:
 
     def __init__(self, modules: dict, decay: float):
         self.decay = decay
-        self.live = {name: m.state_dict() for name, m in modules.items()}  # views of the live storage
-        self.state = {name: {k: v.detach().clone() for k, v in sd.items()} for name, sd in self.live.items()}
-        pairs = [(self.state[n][k], v) for n, sd in self.live.items() for k, v in sd.items()]
+        live = {name: m.state_dict() for name, m in modules.items()}  # views of the live storage
+        self.state = {name: {k: v.detach().clone() for k, v in sd.items()} for name, sd in live.items()}
+        pairs = [(self.state[n][k], v) for n, sd in live.items() for k, v in sd.items()]
         self._avg = [a for a, v in pairs if v.is_floating_point()]
         self._src = [v for a, v in pairs if v.is_floating_point()]
         self._copy = [(a, v) for a, v in pairs if not v.is_floating_point()]
@@ -246,10 +246,15 @@ class Trainer:
         if score <= self.best_eval:
             return False
         self.best_eval = score
-        state = self.state()
-        save_checkpoint(self.folder / BEST_POLICY, {k: state[k] for k in ("config", "specs", "policy", "counters",
-                                                                           "best_eval")})
+        self._write_best({"encoder": self.agent.encoder.state_dict(), "actor": self.agent.actor.state_dict()},
+                         self.counters, score)
         return True
+
+    def _write_best(self, policy: dict, counters: dict, score) -> None:
+        """``best_policy.pt``: the run's config and specs with one policy, its counters and score."""
+        save_checkpoint(self.folder / BEST_POLICY, {
+            "config": config_to_dict(self.cfg), "specs": self.agent.specs.to_dict(), "policy": policy,
+            "counters": dict(counters), "best_eval": list(score)})
 
     def _policy_state(self) -> dict:
         """The acting networks' state (weights and BatchNorm statistics), copied to the host."""
@@ -314,10 +319,7 @@ class Trainer:
         rows = [rows[i] for i in order]
         rows[0]["kept"] = True
         chosen = self.candidates[order[0]]
-        state = self.state()
-        save_checkpoint(self.folder / BEST_POLICY, {
-            "config": state["config"], "specs": state["specs"], "policy": chosen["policy"],
-            "counters": chosen["counters"], "best_eval": [rows[0]["success_rate"], rows[0]["return"]]})
+        self._write_best(chosen["policy"], chosen["counters"], (rows[0]["success_rate"], rows[0]["return"]))
         return rows
 
     # ------------------------------------------------------------------ the steps of a round
