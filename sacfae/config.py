@@ -302,8 +302,9 @@ class TrainConfig:
     exponential moving average of the acting networks (encoder and actor weights and BatchNorm
     statistics, e.g. 0.9995: a horizon of ~2,000 updates, 20 laptop episodes): the evaluations
     fly and keep the averaged policy, while collection and the updates use the live one (training
-    is the same either way). On a GPU, three laptop runs to ~550 episodes: the averaged
-    policy's evaluations higher and steadier than the live one's, its best level (BENCHMARKS.md)."""
+    is the same either way). On laptop seeds 4-6 at 0.9995 its evaluations were higher than the
+    live policy's on average but their best level, and the kept averages flew medium 0.60
+    against 0.66 (not resolved), so the laptop preset leaves it off (BENCHMARKS.md)."""
     final_episodes: int = 0
     """Seeded episodes of the closing comparison (``sacfae.evaluation``: the kept policy beside
     the blind goal-seeking controller on the same forests, never trained on), 0 for none."""
