@@ -199,7 +199,7 @@ class Trainer:
         return {
             "config": config_to_dict(self.cfg),
             "specs": self.agent.specs.to_dict(),
-            "policy": {"encoder": self.agent.encoder.state_dict(), "actor": self.agent.actor.state_dict()},
+            "policy": self._policy(),
             "loss": self.loss.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "updater_calls": self.updater.calls,
@@ -246,8 +246,7 @@ class Trainer:
         if score <= self.best_eval:
             return False
         self.best_eval = score
-        self._write_best({"encoder": self.agent.encoder.state_dict(), "actor": self.agent.actor.state_dict()},
-                         self.counters, score)
+        self._write_best(self._policy(), self.counters, score)
         return True
 
     def _write_best(self, policy: dict, counters: dict, score) -> None:
@@ -256,10 +255,13 @@ class Trainer:
             "config": config_to_dict(self.cfg), "specs": self.agent.specs.to_dict(), "policy": policy,
             "counters": dict(counters), "best_eval": list(score)})
 
+    def _policy(self) -> dict:
+        """The acting networks' state dicts (weights and BatchNorm statistics; live tensors)."""
+        return {"encoder": self.agent.encoder.state_dict(), "actor": self.agent.actor.state_dict()}
+
     def _policy_state(self) -> dict:
-        """The acting networks' state (weights and BatchNorm statistics), copied to the host."""
-        return {name: {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
-                for name, module in (("encoder", self.agent.encoder), ("actor", self.agent.actor))}
+        """:meth:`_policy`, copied to the host."""
+        return {name: {k: v.detach().cpu().clone() for k, v in sd.items()} for name, sd in self._policy().items()}
 
     def _load_policy_state(self, policy: dict) -> None:
         self.agent.encoder.load_state_dict(policy["encoder"])
