@@ -412,8 +412,8 @@ _LAPTOP: dict[str, Any] = {
     "model.measurement_dim": 64,
     "model.normalize_state": True,
     "model.goal_direction": True,
-    # Batch 32 at 100 updates per finished episode: batch 64 at 64 (about the same update time)
-    # flew medium 0.54 against 0.66 on training seeds 4-6 (BENCHMARKS.md).
+    # Batch 32 at 100 updates per finished episode: at about the same update time, batch 64 at 64
+    # and batch 16 at 134 each flew medium 0.54 against 0.66 on training seeds 4-6 (BENCHMARKS.md).
     "optim.batch_size": 32,
     # Adam at 1e-3 (every network and log α) rather than Table 1's 3e-4, which is tuned for batch
     # 256 and 1,200 episodes: over training seeds 0-2 and 4-8 the kept policies flew medium at
