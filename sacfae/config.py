@@ -406,6 +406,8 @@ _LAPTOP: dict[str, Any] = {
     "env.task.initial_yaw": "goal",
     "collect.num_envs": 8,
     "collect.episodes_per_round": 4,
+    # An image feature of 64 (Table 1: 384): 128 flew medium 0.64 against 0.66 on training seeds
+    # 4-6, level; MLPs of 2x512 flew lower than 2x256 (BENCHMARKS.md).
     "model.feature_dim": 64,
     "model.hidden": 256,
     "model.mlp_depth": 2,
