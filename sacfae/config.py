@@ -121,7 +121,9 @@ class LossConfig:
     tau_encoder: float = 0.025
     """Soft-update rate of the target encoder (Table 1: critic encoder rate)."""
     tau_qvalue: float = 0.005
-    """Soft-update rate of the target Q heads (Table 1: critic Q-function rate)."""
+    """Soft-update rate of the target Q heads (Table 1: critic Q-function rate). SAC-AE's 0.01 with
+    ``tau_encoder`` 0.05 in the laptop preset: medium +0.03 and complex +0.13 on training seeds 4-6,
+    not resolved, flying slower (BENCHMARKS.md)."""
     target_update_interval: int = 2
     """Target networks are soft-updated every this many gradient updates (Table 1)."""
 
