@@ -122,8 +122,8 @@ class LossConfig:
     """Soft-update rate of the target encoder (Table 1: critic encoder rate)."""
     tau_qvalue: float = 0.005
     """Soft-update rate of the target Q heads (Table 1: critic Q-function rate). SAC-AE's 0.01 with
-    ``tau_encoder`` 0.05 in the laptop preset: medium +0.03 and complex +0.13 on training seeds 4-6,
-    not resolved, flying slower (BENCHMARKS.md)."""
+    ``tau_encoder`` 0.05 in the laptop preset flew medium 0.59 against 0.64 on training seeds 4-8,
+    not resolved, and slower (BENCHMARKS.md)."""
     target_update_interval: int = 2
     """Target networks are soft-updated every this many gradient updates (Table 1)."""
 
