@@ -132,8 +132,8 @@ def build_loss(cfg: Config, agent: Agent) -> loss_lib.SACFAELoss:
 
 
 def build_optimizer(cfg: Config, loss: loss_lib.SACFAELoss) -> torch.optim.Optimizer:
-    return loss_lib.make_optimizer(loss, lr=cfg.optim.lr, decoder_weight_decay=cfg.loss.decoder_weight_decay,
-                                   capturable=cfg.train.cudagraphs)
+    return loss_lib.make_optimizer(loss, lr=cfg.optim.group_lrs(), capturable=cfg.train.cudagraphs,
+                                   decoder_weight_decay=cfg.loss.decoder_weight_decay)
 
 
 def build_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.TargetUpdater:

@@ -33,6 +33,7 @@ the target Q(s') the same way.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 
 import torch
 import torch.nn.functional as F
@@ -330,32 +331,44 @@ class TargetUpdater:
         return True
 
 
-def make_optimizer(loss: SACFAELoss, *, lr: float, decoder_weight_decay: float,
+def _group_rate(lr: float | Mapping[str, float], name: str | None) -> float:
+    if isinstance(lr, Mapping):
+        if name not in lr:
+            raise ValueError(f"no learning rate for parameter group {name!r}; the rates name {sorted(lr)}")
+        return lr[name]
+    return lr
+
+
+def make_optimizer(loss: SACFAELoss, *, lr: float | Mapping[str, float], decoder_weight_decay: float,
                    capturable: bool = False) -> torch.optim.Adam:
-    """One Adam over every group at ``lr`` (``optim.lr``: Table 1's 3e-4, 1e-3 in the laptop
-    presets); the decoder's group has SAC-AE's weight
+    """One Adam over every group (:meth:`SACFAELoss.parameter_groups`) at ``lr``, one rate for
+    all (``optim.lr``: Table 1's 3e-4, 1e-3 in the laptop presets) or a rate per group name
+    (``OptimConfig.group_lrs``); the decoder's group has SAC-AE's weight
     decay (L2 added to its gradient, as SAC-AE's ``Adam(weight_decay=…)``). Fused (one kernel
     over all parameters: ~10 % of a small CPU update, measured); ``capturable=True`` for CUDA-graph
     capture of the step."""
     groups = loss.parameter_groups()
-    param_groups = [{"params": groups[k], "name": k} for k in ("encoder", "actor", "critic", "alpha")]
+    param_groups = [{"params": groups[k], "name": k, "lr": _group_rate(lr, k)}
+                    for k in ("encoder", "actor", "critic", "alpha")]
     if groups["decoder"]:
-        param_groups.append({"params": groups["decoder"], "name": "decoder",
+        param_groups.append({"params": groups["decoder"], "name": "decoder", "lr": _group_rate(lr, "decoder"),
                              "weight_decay": decoder_weight_decay})
     params = [p for g in param_groups for p in g["params"]]
     fused = bool(params) and len({p.device.type for p in params}) == 1
-    return torch.optim.Adam(param_groups, lr=lr, fused=fused or None, capturable=capturable)
+    return torch.optim.Adam(param_groups, fused=fused or None, capturable=capturable)
 
 
-def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float) -> None:
-    """Every group's rate to ``lr`` (``optim.lr_end``'s schedule). A capturable optimizer's rate
+def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float | Mapping[str, float]) -> None:
+    """Every group's rate to ``lr``, or to its own rate by group name (``optim.lr_end``'s
+    schedule). A capturable optimizer's rate
     is kept in a one-element tensor on the parameters' device, written in place, so that a CUDA
     graph captured after the first call reads each new rate (a float would be baked into it)."""
     for group in optimizer.param_groups:
+        rate = _group_rate(lr, group.get("name"))
         current = group["lr"]
         if isinstance(current, torch.Tensor):
-            current.fill_(lr)
+            current.fill_(rate)
         elif group.get("capturable", False):
-            group["lr"] = torch.tensor(lr, dtype=torch.float32, device=group["params"][0].device)
+            group["lr"] = torch.tensor(rate, dtype=torch.float32, device=group["params"][0].device)
         else:
-            group["lr"] = lr
+            group["lr"] = rate

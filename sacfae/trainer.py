@@ -352,7 +352,7 @@ class Trainer:
             n = 0
         self.loss.train()
         if oc.lr_end is not None:
-            set_learning_rate(self.optimizer, oc.lr_at(self.counters["episodes"], self.cfg.train.episodes))
+            set_learning_rate(self.optimizer, oc.group_lrs(self.counters["episodes"], self.cfg.train.episodes))
         acc = None
         with timeit("update", sync=self._cuda):
             for _ in range(n):

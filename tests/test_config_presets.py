@@ -81,6 +81,8 @@ def test_unknown_key_lists_accepted():
     ("loss.target_entropy", "high", "'auto' or a number"),
     ("optim.lr_end", 0, r"optim.lr_end=0.0 must be a finite number > 0, or null"),
     ("optim.lr_end", "fast", "expected a number or null"),
+    ("optim.critic_lr", -1e-3, r"optim.critic_lr=-0.001 must be a finite number > 0, or null for optim.lr"),
+    ("optim.alpha_lr", float("inf"), r"optim.alpha_lr=inf must be a finite number > 0, or null for optim.lr"),
 ])
 def test_bad_values_rejected(key, value, match):
     with pytest.raises(ConfigError, match=match):
@@ -91,6 +93,17 @@ def test_the_lr_decays_linearly_to_lr_end_at_the_last_episode_and_stays():
     optim = make_config("laptop", {"optim.lr_end": 1e-4}).optim
     assert [optim.lr_at(e, 800) for e in (0, 400, 800, 1600)] == pytest.approx([1e-3, 5.5e-4, 1e-4, 1e-4])
     assert make_config("laptop").optim.lr_end is None and make_config("laptop").optim.lr_at(800, 800) == 1e-3
+
+
+def test_group_rates_default_to_lr_and_follow_lr_ends_schedule():
+    assert make_config("laptop").optim.group_lrs() == {g: 1e-3 for g in ("encoder", "critic", "actor", "decoder", "alpha")}
+    optim = make_config("laptop", {"optim.critic_lr": 2e-3, "optim.alpha_lr": 1e-4, "optim.lr_end": 5e-4}).optim
+    assert optim.group_lrs() == pytest.approx({"encoder": 2e-3, "critic": 2e-3, "actor": 1e-3, "decoder": 1e-3,
+                                               "alpha": 1e-4})
+    # Half-way down from 1e-3 to 5e-4 every group is at 0.75 of its own rate; at the end at a half.
+    assert optim.group_lrs(400, 800) == pytest.approx({"encoder": 1.5e-3, "critic": 1.5e-3, "actor": 7.5e-4,
+                                                       "decoder": 7.5e-4, "alpha": 7.5e-5})
+    assert optim.group_lrs(800, 800)["critic"] == pytest.approx(1e-3)
 
 
 def test_unknown_preset():

@@ -7,7 +7,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded
 
-from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, total_loss
+from sacfae.loss import LOSS_KEYS, SACFAELoss, TargetUpdater, make_optimizer, set_learning_rate, total_loss
 from sacfae.modules import factories as mf
 from sacfae.modules.heads import make_actor, make_critic
 
@@ -154,6 +154,17 @@ def test_optimizer_decoder_weight_decay_only():
     decay = {g["name"]: g["weight_decay"] for g in opt.param_groups}
     assert decay == {"encoder": 0, "actor": 0, "critic": 0, "alpha": 0, "decoder": 1e-7}
     assert all(g["lr"] == 3e-4 for g in opt.param_groups)
+
+
+def test_optimizer_takes_a_rate_per_group_and_names_a_missing_one():
+    loss = build("fae")
+    rates = {"encoder": 2e-3, "critic": 2e-3, "actor": 1e-3, "decoder": 1e-3, "alpha": 1e-4}
+    opt = make_optimizer(loss, lr=rates, decoder_weight_decay=1e-7)
+    assert {g["name"]: g["lr"] for g in opt.param_groups} == rates
+    set_learning_rate(opt, {k: v / 2 for k, v in rates.items()})
+    assert {g["name"]: g["lr"] for g in opt.param_groups} == {k: v / 2 for k, v in rates.items()}
+    with pytest.raises(ValueError, match="no learning rate for parameter group 'decoder'"):
+        make_optimizer(loss, lr={k: v for k, v in rates.items() if k != "decoder"}, decoder_weight_decay=1e-7)
 
 
 def test_one_update_changes_the_policy_and_keeps_targets():

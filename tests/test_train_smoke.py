@@ -365,6 +365,32 @@ def test_optim_lr_end_sets_adams_rate_of_every_round_from_the_episodes_done(tmp_
     assert [g["lr"] for g in saved] == pytest.approx([rates[-1]] * len(saved))
 
 
+def test_critic_and_alpha_rates_reach_their_adam_groups_through_the_schedule(tmp_path, monkeypatch):
+    """``optim.critic_lr`` (Q heads and encoder) and ``optim.alpha_lr``: each group trains at its own
+    rate, scaled with the others by ``optim.lr_end``'s schedule; the checkpoint keeps them."""
+    from sacfae.trainer import Trainer
+
+    seen, update = [], Trainer.update
+
+    def recording(self, finished):
+        result = update(self, finished)
+        seen.append((self.counters["episodes"], {g["name"]: g["lr"] for g in self.optimizer.param_groups}))
+        return result
+
+    monkeypatch.setattr(Trainer, "update", recording)
+    out = tmp_path / "run"
+    assert train_main(["--preset", "smoke", "--output", str(out), "--no-progress", "--episodes", "6",
+                       "--set", "optim.lr=1e-3", "--set", "optim.lr_end=5e-4", "--set", "optim.critic_lr=2e-3",
+                       "--set", "optim.alpha_lr=1e-4"]) == 0
+    assert len(seen) >= 2
+    for episodes, lrs in seen:
+        scale = 1.0 - 0.5 * min(episodes / 6, 1.0)
+        assert lrs == pytest.approx({"encoder": 2e-3 * scale, "critic": 2e-3 * scale, "actor": 1e-3 * scale,
+                                     "decoder": 1e-3 * scale, "alpha": 1e-4 * scale})
+    saved = load_checkpoint(out)["optimizer"]["param_groups"]
+    assert {g["name"]: g["lr"] for g in saved} == pytest.approx(seen[-1][1])
+
+
 REVALIDATE = ["--preset", "smoke", "--no-progress", "--episodes", "8", "--set", "train.threads=1",
               "--set", "train.eval_every=1", "--set", "train.eval_episodes=3"]
 
