@@ -96,7 +96,8 @@ def test_the_lr_decays_linearly_to_lr_end_at_the_last_episode_and_stays():
 
 
 def test_group_rates_default_to_lr_and_follow_lr_ends_schedule():
-    assert make_config("laptop").optim.group_lrs() == {g: 1e-3 for g in ("encoder", "critic", "actor", "decoder", "alpha")}
+    groups = ("encoder", "critic", "actor", "decoder", "alpha")
+    assert make_config("laptop").optim.group_lrs() == {g: 1e-3 for g in groups}
     optim = make_config("laptop", {"optim.critic_lr": 2e-3, "optim.alpha_lr": 1e-4, "optim.lr_end": 5e-4}).optim
     assert optim.group_lrs() == pytest.approx({"encoder": 2e-3, "critic": 2e-3, "actor": 1e-3, "decoder": 1e-3,
                                                "alpha": 1e-4})
