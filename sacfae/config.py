@@ -442,7 +442,8 @@ _LAPTOP: dict[str, Any] = {
     # 0.57-0.70 against 0.46-0.69 at 3e-4, learning earlier, at no update cost. 2e-3 split
     # training seeds 4-8: three flew medium 0.68-0.74, two failed at 0.34-0.36; 1.5e-3 flew medium
     # 0.48 against 0.64 on the same seeds; 2e-3 for the critic alone flew seeds 5 and 7 lower
-    # than 1e-3 on every scene (BENCHMARKS.md).
+    # than 1e-3 on every scene; 1e-4 for log α alone (SAC-AE's) learned later and flew medium
+    # 0.51 against 0.64 on seeds 4-8 (BENCHMARKS.md).
     "optim.lr": 1e-3,
     "optim.updates_per_episode": 100,
     "optim.max_updates_per_round": 800,
