@@ -109,7 +109,8 @@ class LossConfig:
     """Critic regression loss passed to ``SACLoss``: ``l2`` is SAC-AE's MSE on each Q head
     (TorchRL's default is smooth-L1)."""
     target_entropy: float | str = "auto"
-    """SAC's target entropy; ``auto`` = −(action dims) = −4."""
+    """SAC's target entropy; ``auto`` = −(action dims) = −4. −2 and −8 in the laptop preset, screened on
+    training seeds 5 and 7, flew medium no higher than −4 (BENCHMARKS.md)."""
     alpha_init: float = 0.1
     """Initial temperature α of automatic entropy tuning: SAC-AE's ``init_temperature`` 0.1
     (the paper does not say; TorchRL's default 1.0 kept a quick run near-random for thousands
