@@ -23,7 +23,7 @@ from sacfae.run_log import read_csv
 LEARNED_MARGIN = 0.40
 """SR margin over blind flight on the main job's held-out medium episodes that every measured seed
 of today's laptop preset (5x5 rays per pixel, Adam at 1e-3) reached in its own closing
-comparison: +0.44 at worst (seed 2), on training seeds 0-2 and 4-8 (BENCHMARKS.md, "The main
+comparison: +0.44 at worst (seed 2), on training seeds 0-2 and 4-10 (BENCHMARKS.md, "The main
 job"). At lr 3e-4 the preset's worst seed reached +0.33."""
 
 
