@@ -148,8 +148,8 @@ class LossConfig:
 @dataclass(frozen=True)
 class OptimConfig:
     lr: float = 3e-4
-    """Adam learning rate for every network and for log α (Table 1), unless ``critic_lr`` or
-    ``alpha_lr`` names another for theirs."""
+    """Adam learning rate for every network and for log α (Table 1), unless ``critic_lr``,
+    ``actor_lr`` or ``alpha_lr`` names another for theirs."""
     lr_end: float | None = None
     """Learning rate at the last of ``train.episodes`` finished episodes, reached linearly from
     ``lr`` (:meth:`lr_at`); ``None`` keeps ``lr`` throughout (the paper's constant rate). 1e-3 to 1e-4
@@ -157,6 +157,9 @@ class OptimConfig:
     critic_lr: float | None = None
     """Adam rate of the twin Q heads and of the image encoder, which the critic's loss trains
     (SAC-AE's critic optimizer holds both); ``None`` keeps ``lr``. Table 1 gives one rate."""
+    actor_lr: float | None = None
+    """Adam rate of the actor's parameters (the image encoder, which the critic's loss trains, takes
+    ``critic_lr``); ``None`` keeps ``lr``. Table 1 gives one rate."""
     alpha_lr: float | None = None
     """Adam rate of log α (SAC-AE uses 1e-4 for it, 1e-3 for the networks); ``None`` keeps ``lr``."""
     batch_size: int = 256
@@ -174,7 +177,8 @@ class OptimConfig:
     def __post_init__(self):
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ConfigError(f"optim.lr={self.lr!r} must be a finite number > 0")
-        for name, what in (("lr_end", "a constant lr"), ("critic_lr", "optim.lr"), ("alpha_lr", "optim.lr")):
+        for name, what in (("lr_end", "a constant lr"), ("critic_lr", "optim.lr"), ("actor_lr", "optim.lr"),
+                           ("alpha_lr", "optim.lr")):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
                                       or not (math.isfinite(value) and value > 0)):
@@ -193,12 +197,14 @@ class OptimConfig:
 
     def group_lrs(self, episodes_done: int = 0, episodes: int = 1) -> dict[str, float]:
         """Adam's rate of each parameter group (the names of ``SACFAELoss.parameter_groups``):
-        ``critic_lr`` for the Q heads and the encoder, ``alpha_lr`` for log α, ``lr`` for the
-        actor and the decoder; ``lr_end``'s schedule scales every group by ``lr_at / lr``."""
+        ``critic_lr`` for the Q heads and the encoder, ``actor_lr`` for the actor, ``alpha_lr`` for
+        log α, ``lr`` for the decoder and where those are ``None``; ``lr_end``'s schedule scales
+        every group by ``lr_at / lr``."""
         scale = self.lr_at(episodes_done, episodes) / self.lr
         critic = self.lr if self.critic_lr is None else self.critic_lr
+        actor = self.lr if self.actor_lr is None else self.actor_lr
         alpha = self.lr if self.alpha_lr is None else self.alpha_lr
-        rates = {"encoder": critic, "critic": critic, "actor": self.lr, "decoder": self.lr, "alpha": alpha}
+        rates = {"encoder": critic, "critic": critic, "actor": actor, "decoder": self.lr, "alpha": alpha}
         return {name: rate * scale for name, rate in rates.items()}
 
 

@@ -105,6 +105,12 @@ def test_group_rates_default_to_lr_and_follow_lr_ends_schedule():
     assert optim.group_lrs(400, 800) == pytest.approx({"encoder": 1.5e-3, "critic": 1.5e-3, "actor": 7.5e-4,
                                                        "decoder": 7.5e-4, "alpha": 7.5e-5})
     assert optim.group_lrs(800, 800)["critic"] == pytest.approx(1e-3)
+    # actor_lr moves the actor alone: the decoder keeps lr, the encoder critic_lr
+    optim = make_config("laptop", {"optim.lr": 1e-3, "optim.actor_lr": 3e-4}).optim
+    assert optim.group_lrs() == pytest.approx({"encoder": 1e-3, "critic": 1e-3, "actor": 3e-4, "decoder": 1e-3,
+                                               "alpha": 1e-3})
+    with pytest.raises(ConfigError, match=r"optim.actor_lr=0(\.0)? must be a finite number > 0, or null for optim.lr"):
+        make_config("laptop", {"optim.actor_lr": 0})
 
 
 def test_unknown_preset():
