@@ -115,6 +115,12 @@ def build_train_parser() -> argparse.ArgumentParser:
     return p
 
 
+_FLAG_OF_KEY = {"model.encoder": "--encoder", "env.forest.density": "--density", "device": "--device",
+                "seed": "--seed", "collect.num_envs": "--num-envs", "train.episodes": "--episodes",
+                "train.tensorboard": "--tensorboard", "train.progress": "--no-progress"}
+"""Config keys that a flag of ``sacfae-train`` sets; ``--set`` naming one of these as well is refused."""
+
+
 def _flag_overrides(args) -> dict:
     pairs = {"model.encoder": args.encoder, "env.forest.density": args.density, "device": args.device,
              "seed": args.seed, "collect.num_envs": args.num_envs, "train.episodes": args.episodes}
@@ -156,7 +162,12 @@ def _parse_train_args(argv):
             cfg = apply_overrides(read_run_config(folder), _flag_overrides(args))
         else:
             preset = DEFAULT_PRESET if args.preset is None else args.preset
-            cfg = make_config(preset, {**_parse_pairs(args.set, "--set"), **_flag_overrides(args)})
+            sets, flags = _parse_pairs(args.set, "--set"), _flag_overrides(args)
+            both = [key for key in sets if key in flags]
+            if both:
+                raise ConfigError(f"--set {both[0]}={sets[both[0]]} and {_FLAG_OF_KEY[both[0]]} both set "
+                                  f"{both[0]}; give it once (the flag)")
+            cfg = make_config(preset, {**sets, **flags})
             folder = Path(args.output) if args.output else (
                 Path("runs") / f"{cfg.preset}-{cfg.model.encoder}-{cfg.env.forest.density}-s{cfg.seed}-"
                                f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")

@@ -145,6 +145,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         args.planner_latency = parse_latency(args.planner_latency)
     except ValueError as err:
         p.error(f"--planner-latency: {err}")
+    for item in args.set:
+        key = item.partition("=")[0].strip()
+        if key in _FLAG_OF_SET_KEY:
+            p.error(f"--set {item}: every training gets {key} from {_FLAG_OF_SET_KEY[key]}; use that flag")
     try:
         args.train_camera = _train_camera(args)
         args.planner_cameras = _cameras(args.planner_cameras, args.train_camera)
@@ -156,6 +160,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         except ConfigError as err:
             p.error(str(err))
     return args
+
+
+_FLAG_OF_SET_KEY = {"model.encoder": "--encoders", "env.forest.density": "--train-density", "seed": "--seeds",
+                    "device": "--device", "train.episodes": "--episodes"}
+"""Config keys that this recipe's own flags set in every training command (``--set`` may not)."""
 
 
 def _train_camera(args) -> tuple[int, int]:

@@ -59,6 +59,8 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
     (["--encoders", "fae,resnet"], "unknown ['resnet']; accepted: fae"),
     (["--seeds", "a"], "--seeds must be a comma list of integers"),
     (["--eval-episodes", "0"], "--eval-episodes must be >= 1"),
+    (["--set", "env.forest.density=0.146"], "gets env.forest.density from --train-density; use that flag"),
+    (["--set", "seed=3"], "gets seed from --seeds; use that flag"),
 ])
 def test_bad_flags(argv, message, capsys):
     with pytest.raises(SystemExit):

@@ -69,6 +69,9 @@ def test_smoke_run_then_resume(tmp_path):
     (["--device", "tpu"], "accepted: auto, cpu"),
     (["--device", "cuda:abc"], "accepted: auto, cpu, cuda, cuda:<index>"),
     (["--device", "mps"], "accepted: auto, cpu"),
+    (["--density", "medium", "--set", "env.forest.density=0.146"],
+     "--set env.forest.density=0.146 and --density both set env.forest.density"),
+    (["--seed", "3", "--set", "seed=4"], "--set seed=4 and --seed both set seed"),
 ])
 def test_bad_flags_are_rejected_with_accepted_values(argv, message, capsys):
     with pytest.raises(SystemExit):
