@@ -147,7 +147,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--planner-latency: {err}")
     for item in args.set:
         key = item.partition("=")[0].strip()
-        if key in _FLAG_OF_SET_KEY:
+        if key in _FLAG_OF_SET_KEY and (key != "train.episodes" or args.episodes is not None):
             p.error(f"--set {item}: every training gets {key} from {_FLAG_OF_SET_KEY[key]}; use that flag")
     try:
         args.train_camera = _train_camera(args)
@@ -164,7 +164,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 _FLAG_OF_SET_KEY = {"model.encoder": "--encoders", "env.forest.density": "--train-density", "seed": "--seeds",
                     "device": "--device", "train.episodes": "--episodes"}
-"""Config keys that this recipe's own flags set in every training command (``--set`` may not)."""
+"""Config keys that this recipe's own flags set in the training commands (``--set`` may not;
+``train.episodes`` only when ``--episodes`` is given)."""
 
 
 def _train_camera(args) -> tuple[int, int]:

@@ -55,12 +55,19 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
     assert "--policy goal" in printed and "--compare" in printed
 
 
+def test_set_train_episodes_without_the_episodes_flag_is_passed_on(tmp_path, capsys):
+    recipe().main(["--dry-run", "--encoders", "fae", "--no-baseline", "--set", "train.episodes=7",
+                   "--output", str(tmp_path / "g")])
+    assert "--set train.episodes=7" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("argv,message", [
     (["--encoders", "fae,resnet"], "unknown ['resnet']; accepted: fae"),
     (["--seeds", "a"], "--seeds must be a comma list of integers"),
     (["--eval-episodes", "0"], "--eval-episodes must be >= 1"),
     (["--set", "env.forest.density=0.146"], "gets env.forest.density from --train-density; use that flag"),
     (["--set", "seed=3"], "gets seed from --seeds; use that flag"),
+    (["--episodes", "9", "--set", "train.episodes=8"], "gets train.episodes from --episodes; use that flag"),
 ])
 def test_bad_flags(argv, message, capsys):
     with pytest.raises(SystemExit):
