@@ -166,6 +166,7 @@ class QNet(nn.Module):
         shield_encoder: bool = True,
         state_scale=None,
         goal_direction: bool = False,
+        layer_norm: bool = False,
     ):
         super().__init__()
         who = "make_critic"
@@ -185,6 +186,9 @@ class QNet(nn.Module):
             depth=depth,
             num_cells=hidden,
             activation_class=nn.SiLU,
+            # LayerNorm after each hidden Linear, before its SiLU (off by default, not the paper's)
+            norm_class=nn.LayerNorm if layer_norm else None,
+            norm_kwargs={"normalized_shape": hidden} if layer_norm else None,
         )
 
     def forward(
@@ -219,12 +223,17 @@ class QNet(nn.Module):
 
 
 def _stacked(seq: nn.Sequential, prefix: str, params: Mapping[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
-    """Run ``seq`` (Linear and parameter-free layers) with per-head weights ``params`` over
-    ``x`` of shape (K, B, in): a Linear becomes ``baddbmm(bias, x, weightᵀ)``."""
+    """Run ``seq`` (Linear, LayerNorm and parameter-free layers) with per-head weights ``params``
+    over ``x`` of shape (K, B, in): a Linear becomes ``baddbmm(bias, x, weightᵀ)``, a LayerNorm
+    the normalisation then each head's affine ``x·w + b``."""
     for i, layer in enumerate(seq):
         if isinstance(layer, nn.Linear):
             x = torch.baddbmm(params[f"{prefix}.{i}.bias"].unsqueeze(-2), x,
                               params[f"{prefix}.{i}.weight"].transpose(-1, -2))
+        elif isinstance(layer, nn.LayerNorm):
+            x = torch.nn.functional.layer_norm(x, layer.normalized_shape, eps=layer.eps)
+            x = torch.addcmul(params[f"{prefix}.{i}.bias"].unsqueeze(-2), x,
+                              params[f"{prefix}.{i}.weight"].unsqueeze(-2))
         else:
             x = layer(x)
     return x
@@ -336,12 +345,14 @@ def make_critic(
     shield_encoder: bool = True,
     state_scale=None,
     goal_direction: bool = False,
+    layer_norm: bool = False,
 ) -> ValueOperator:
     """ONE Q net as a TensorDictModule (``ValueOperator``) reading ``latent_key``, ``state_key``,
     ``action_key`` and writing ``out_key`` (B, 1). ``SACLoss(num_qvalue_nets=2)`` makes the twin
     heads from copies of its parameters, so this module itself is never trained: get a trained
     head back with ``sacfae.loss.SACFAELoss.trained_critic``. ``shield_encoder``: with frozen Q
-    parameters (``SACLoss.actor_loss``) the latent is detached; see the module docstring."""
+    parameters (``SACLoss.actor_loss``) the latent is detached; see the module docstring.
+    ``layer_norm``: a LayerNorm after each hidden layer of the Q MLP (before its activation)."""
     net = QNet(latent_dim, state_dim, action_dim, hidden, depth, measurement_dim, shield_encoder, state_scale,
-               goal_direction)
+               goal_direction, layer_norm)
     return ValueOperator(net, in_keys=[latent_key, state_key, action_key], out_keys=[out_key])

@@ -103,7 +103,7 @@ def build_agent(cfg: Config, specs: EnvSpecs, device="cpu") -> Agent:
     actor = make_actor(features, specs.state_dim, action_spec, latent_key=LATENT_DETACHED,
                        state_key="state", **mlp)
     critic = make_critic(features, specs.state_dim, action_spec.shape[-1], latent_key=LATENT,
-                         state_key="state", action_key="action", **mlp)
+                         state_key="state", action_key="action", layer_norm=cfg.model.critic_layer_norm, **mlp)
     agent = Agent(encoder, decoder, actor, critic, specs)
     for module in (encoder, decoder, actor, critic):
         if module is not None:

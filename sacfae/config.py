@@ -92,6 +92,9 @@ class ModelConfig:
     goal_direction: bool = False
     """With ``normalize_state``: give the measurement encoders the goal's unit direction and
     scaled distance instead of the scaled goal vector (``sacfae.modules.MeasurementEncoder``)."""
+    critic_layer_norm: bool = False
+    """A LayerNorm after each hidden layer of the twin Q MLPs, before the activation (not in the
+    paper; a common steadier of off-policy critics). The measurement encoder and actor unchanged."""
 
     def __post_init__(self):
         _choice(self, "encoder", ENCODERS)

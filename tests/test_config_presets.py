@@ -180,3 +180,18 @@ def test_the_card_schedule_preset_is_the_laptop_preset_with_its_replay_and_updat
     assert cfg.replay.capacity == 7_000 and cfg.optim.updates_per_episode == 200
     # a whole round of finished episodes gets its 200 updates each (4 per round)
     assert cfg.optim.max_updates_per_round >= cfg.collect.episodes_per_round * cfg.optim.updates_per_episode
+
+
+def test_critic_layer_norm_puts_a_layer_norm_in_the_q_mlp_only():
+    import torch
+
+    from sacfae.builders import EnvSpecs, build_agent
+
+    specs = EnvSpecs((4, 24, 32), 9, (-1.0,) * 4, (1.0,) * 4)
+    norms = {}
+    for flag in (False, True):
+        agent = build_agent(make_config("smoke", {"model.critic_layer_norm": flag}), specs)
+        norms[flag] = [sum(isinstance(m, torch.nn.LayerNorm) for m in net.modules())
+                       for net in (agent.critic.module.mlp, agent.actor.module[0].module)]
+    hidden_layers = make_config("smoke").model.mlp_depth
+    assert norms == {False: [0, 0], True: [hidden_layers, 0]}

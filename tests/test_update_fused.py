@@ -23,7 +23,7 @@ STATE_DIM, ACTION_DIM, FEATURES = 9, 4, 16
 SCALE = tuple([0.05] * STATE_DIM)
 
 
-def build(name="fae", loss_function="l2", goal_direction=True, device="cpu"):
+def build(name="fae", loss_function="l2", goal_direction=True, device="cpu", critic_layer_norm=False):
     """The same networks (initialised on the CPU from seed 0) on any ``device``."""
     torch.manual_seed(0)
     spec = Bounded(-1.0, 1.0, (ACTION_DIM,), device=device)
@@ -33,7 +33,7 @@ def build(name="fae", loss_function="l2", goal_direction=True, device="cpu"):
     decoder = decoder.to(device) if decoder is not None else None
     heads = {"hidden": 32, "depth": 2, "measurement_dim": 8, "state_scale": SCALE, "goal_direction": goal_direction}
     actor = make_actor(FEATURES, STATE_DIM, Bounded(-1.0, 1.0, (ACTION_DIM,)), **heads).to(device)
-    critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, **heads).to(device)
+    critic = make_critic(FEATURES, STATE_DIM, ACTION_DIM, layer_norm=critic_layer_norm, **heads).to(device)
     loss = SACFAELoss(encoder, actor, critic, decoder, action_spec=spec,
                       config=LossConfig(loss_function=loss_function))
     loss.updater = TargetUpdater(loss, tau_encoder=0.025, tau_qvalue=0.005, interval=1)
@@ -43,6 +43,10 @@ def build(name="fae", loss_function="l2", goal_direction=True, device="cpu"):
             p.add_(0.05 * torch.randn_like(p))
         for p in loss.sac.target_qvalue_network_params.values(True, True):
             p.add_(0.05 * torch.randn_like(p))
+        if critic_layer_norm:  # the LayerNorms' affine away from (1, 0), different per head
+            for key, p in loss.sac.qvalue_network_params.items(True, True):
+                if ".1." in ".".join(key) or ".4." in ".".join(key):
+                    p.add_(0.3 * torch.randn_like(p))
     return loss
 
 
@@ -111,6 +115,13 @@ def test_fused_update_matches_stock_sacloss(name, loss_function):
     assert_same_update(loss, loss.fused_forward, loss.reference_forward, data, grad_rtol=1e-4)
 
 
+def test_fused_update_with_critic_layer_norm_matches_stock_sacloss():
+    loss = build("fae", critic_layer_norm=True)
+    qnet = loss.sac.qvalue_network.module
+    assert sum(isinstance(m, torch.nn.LayerNorm) for m in qnet.mlp) == 2
+    assert_same_update(loss, loss.fused_forward, loss.reference_forward, batch(), grad_rtol=1e-4)
+
+
 def test_fused_update_keeps_the_batchnorm_statistics_of_the_reference():
     loss = build("fae")
     data = batch()
@@ -143,8 +154,9 @@ def test_forward_is_the_fused_path_and_each_term_keeps_its_routing(monkeypatch):
     assert touched == {"actor"}
 
 
-def test_stacked_critic_equals_each_head_alone():
-    loss = build("fae")
+@pytest.mark.parametrize("critic_layer_norm", [False, True])
+def test_stacked_critic_equals_each_head_alone(critic_layer_norm):
+    loss = build("fae", critic_layer_norm=critic_layer_norm)
     qnet = loss.sac.qvalue_network.module  # structure only (SACLoss keeps its weights apart)
     params = {k: loss.sac.qvalue_network_params.get(key) for k, key in loss._q_keys}
     g = torch.Generator().manual_seed(2)
@@ -155,6 +167,9 @@ def test_stacked_critic_equals_each_head_alone():
     for head in range(2):
         head_critic = loss.trained_critic(head).module
         torch.testing.assert_close(stacked[head], head_critic(latent, state, action), rtol=1e-6, atol=1e-6)
+    if critic_layer_norm:  # the two heads' LayerNorm affines differ, and the stacked path reads each
+        ln = [k for k in params if k.startswith("mlp.1.")]
+        assert ln and all(not torch.equal(params[k][0], params[k][1]) for k in ln)
 
 
 @pytest.mark.parametrize("bounds", [(-1.0, 1.0), (torch.tensor([-1.0, -2.0, 0.0, -0.5]),
