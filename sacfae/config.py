@@ -94,7 +94,8 @@ class ModelConfig:
     scaled distance instead of the scaled goal vector (``sacfae.modules.MeasurementEncoder``)."""
     critic_layer_norm: bool = False
     """A LayerNorm after each hidden layer of the twin Q MLPs, before the activation (not in the
-    paper; a common steadier of off-policy critics). The measurement encoder and actor unchanged."""
+    paper; a common steadier of off-policy critics). The measurement encoder and actor unchanged.
+    Screened in the laptop preset on training seeds 5 and 7: medium no higher (BENCHMARKS.md)."""
 
     def __post_init__(self):
         _choice(self, "encoder", ENCODERS)
