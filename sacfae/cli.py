@@ -118,17 +118,18 @@ def build_train_parser() -> argparse.ArgumentParser:
 _FLAG_OF_KEY = {"model.encoder": "--encoder", "env.forest.density": "--density", "device": "--device",
                 "seed": "--seed", "collect.num_envs": "--num-envs", "train.episodes": "--episodes",
                 "train.tensorboard": "--tensorboard", "train.progress": "--no-progress"}
-"""Config keys that a flag of ``sacfae-train`` sets; ``--set`` naming one of these as well is refused."""
+"""Config key of each ``sacfae-train`` flag; ``--set`` naming one of these beside its flag is refused."""
 
 
 def _flag_overrides(args) -> dict:
-    pairs = {"model.encoder": args.encoder, "env.forest.density": args.density, "device": args.device,
-             "seed": args.seed, "collect.num_envs": args.num_envs, "train.episodes": args.episodes}
-    out = {k: v for k, v in pairs.items() if v is not None}
-    if args.tensorboard:
-        out["train.tensorboard"] = True
-    if args.no_progress:
-        out["train.progress"] = False
+    out = {}
+    for key, flag in _FLAG_OF_KEY.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if flag in ("--tensorboard", "--no-progress"):  # switches: only when given
+            if value:
+                out[key] = flag == "--tensorboard"
+        elif value is not None:
+            out[key] = value
     return out
 
 
