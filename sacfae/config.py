@@ -221,7 +221,7 @@ class ReplayConfig:
     capacity: int = 25_600
     """Replay capacity in transitions (Table 1's 25,600: about 180 episodes of the ~140-step mean
     training episode of laptop runs; the text's "about 50" holds only for ~500-step episodes,
-    docs/DESIGN.md §6)."""
+    docs/DESIGN.md §6). On the laptop preset 12,800 and 51,200 both flew lower (BENCHMARKS.md)."""
     depth_dtype: str = "uint8"
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""
@@ -458,6 +458,7 @@ _LAPTOP: dict[str, Any] = {
     "optim.lr": 1e-3,
     "optim.updates_per_episode": 100,
     "optim.max_updates_per_round": 800,
+    # 8,000 random steps flew medium lower than 2,000 on training seeds 5 and 7 (BENCHMARKS.md).
     "optim.init_random_steps": 2000,
     "curriculum.start_fraction": 0.0,
     "curriculum.start_goal_radius": 6.0,
