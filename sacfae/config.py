@@ -436,7 +436,8 @@ _LAPTOP: dict[str, Any] = {
     "env.task.regenerate_forest_on_reset": True,
     "env.task.initial_yaw": "goal",
     "collect.num_envs": 8,
-    # One episode per round (updates after each) flew medium lower on training seeds 5 and 7.
+    # One episode per round (updates after each) flew medium lower on training seeds 5 and 7
+    # (BENCHMARKS.md).
     "collect.episodes_per_round": 4,
     # An image feature of 64 (Table 1: 384): 128 flew medium 0.64 against 0.66 on training seeds
     # 4-6, level; MLPs of 2x512 flew lower than 2x256 (BENCHMARKS.md).
