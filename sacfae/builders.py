@@ -143,7 +143,7 @@ def build_target_updater(cfg: Config, loss: loss_lib.SACFAELoss) -> loss_lib.Tar
 
 def build_replay(cfg: Config, device):
     return replay_lib.make_replay(cfg.replay.capacity, cfg.optim.batch_size, device,
-                                  cfg.replay.depth_dtype)
+                                  cfg.replay.depth_dtype, shift=cfg.replay.shift)
 
 
 def build_collector(cfg: Config, env, policy, replay, *, transitions_done: int = 0,

@@ -225,9 +225,13 @@ class ReplayConfig:
     depth_dtype: str = "uint8"
     """Storage dtype of the depth stacks: ``uint8`` (error ≤ 0.5/255 of 15 m), ``float16``
     or ``float32``."""
+    shift: int = 0
+    """Pixels of DrQ's random-shift augmentation of every sampled depth stack (replicate pad,
+    random crop; ``sacfae.replay.RandomShift``); not in the paper; 0 = none."""
 
     def __post_init__(self):
         _positive_ints(self, "capacity")
+        _non_negative_ints(self, "shift")
         _choice(self, "depth_dtype", REPLAY_DTYPES)
 
 
@@ -409,6 +413,10 @@ class Config:
         if self.replay.capacity < self.optim.batch_size:
             raise ConfigError(f"replay.capacity={self.replay.capacity} is smaller than "
                               f"optim.batch_size={self.optim.batch_size}")
+        cam = self.env.camera
+        if self.replay.shift > min(cam.width, cam.height) // 2:
+            raise ConfigError(f"replay.shift={self.replay.shift} is more than half of the "
+                              f"{cam.width}x{cam.height} image (env.camera.width x height)")
         if self.curriculum.thins_forests and not self.env.task.regenerate_forest_on_reset:
             raise ConfigError("a curriculum (curriculum.start_fraction < 1) needs "
                               "env.task.regenerate_forest_on_reset=true: forests are otherwise drawn once")

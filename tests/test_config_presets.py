@@ -83,6 +83,8 @@ def test_unknown_key_lists_accepted():
     ("optim.lr_end", "fast", "expected a number or null"),
     ("optim.critic_lr", -1e-3, r"optim.critic_lr=-0.001 must be a finite number > 0, or null for optim.lr"),
     ("optim.alpha_lr", float("inf"), r"optim.alpha_lr=inf must be a finite number > 0, or null for optim.lr"),
+    ("replay.shift", -1, "ReplayConfig.shift=-1 must be an integer >= 0"),
+    ("replay.shift", 61, r"replay.shift=61 is more than half of the 160x120 image"),
 ])
 def test_bad_values_rejected(key, value, match):
     with pytest.raises(ConfigError, match=match):

@@ -80,3 +80,43 @@ def test_paper_layout_bytes():
 def test_bad_dtype_rejected():
     with pytest.raises(ValueError, match="accepted: uint8, float16, float32"):
         make_replay(8, 4, depth_dtype="int8")
+
+
+def test_random_shift_is_a_crop_of_the_replicate_padded_stack():
+    """Each sampled stack equals the H x W window of its replicate-padded copy at some offset
+    in {0..2·pad}², the C frames of a stack together; obs and next obs draw their own."""
+    pad = 2
+    rb = make_replay(capacity=64, batch_size=64, depth_dtype="float32", shift=pad)
+    data = transitions(64)
+    rb.extend(data)
+    torch.manual_seed(3)
+    batch = rb.sample()
+    stored = rb.storage.get(batch["index"])
+    offsets = {}
+    for key in ("depth", ("next", "depth")):
+        padded = torch.nn.functional.pad(stored[key], (pad,) * 4, mode="replicate")
+        found = []
+        for i in range(64):
+            hits = [(dy, dx) for dy in range(2 * pad + 1) for dx in range(2 * pad + 1)
+                    if torch.equal(batch[key][i], padded[i, :, dy:dy + SHAPE[1], dx:dx + SHAPE[2]])]
+            assert hits, f"sample {i} of {key} is no crop of its padded stack"
+            found.append(hits[0])
+        offsets[key] = found
+        assert len(set(found)) > 5  # the offsets vary over samples (25 possible)
+    assert offsets["depth"] != offsets[("next", "depth")]
+    # the storage keeps the unshifted stacks
+    assert torch.equal(rb.storage.get(slice(0, 64))["depth"], data["depth"])
+
+
+def test_shift_zero_leaves_samples_unchanged_and_bad_shifts_are_refused():
+    rb = make_replay(capacity=8, batch_size=8, depth_dtype="float32")
+    data = transitions(8)
+    rb.extend(data)
+    batch = rb.sample()
+    assert torch.equal(batch["depth"], rb.storage.get(batch["index"])["depth"])
+    with pytest.raises(ValueError, match="shift=-1"):
+        make_replay(capacity=8, batch_size=8, shift=-1)
+    big = make_replay(capacity=8, batch_size=8, shift=7)  # half of the 12-pixel height is 6
+    big.extend(data)
+    with pytest.raises(ValueError, match="more than half"):
+        big.sample()
