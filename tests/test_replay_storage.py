@@ -120,3 +120,15 @@ def test_shift_zero_leaves_samples_unchanged_and_bad_shifts_are_refused():
     big.extend(data)
     with pytest.raises(ValueError, match="more than half"):
         big.sample()
+
+
+def test_the_trainer_replay_takes_the_configs_shift():
+    from sacfae.builders import build_replay
+    from sacfae.config import make_config
+    from sacfae.replay import RandomShift
+
+    def shifts(rb):
+        return [t.pad for t in getattr(rb.transform, "transforms", [rb.transform]) if isinstance(t, RandomShift)]
+
+    assert shifts(build_replay(make_config("smoke"), "cpu")) == []
+    assert shifts(build_replay(make_config("smoke", {"replay.shift": 2}), "cpu")) == [2]
