@@ -227,7 +227,8 @@ class ReplayConfig:
     or ``float32``."""
     shift: int = 0
     """Pixels of DrQ's random-shift augmentation of every sampled depth stack (replicate pad,
-    random crop; ``sacfae.replay.RandomShift``); not in the paper; 0 = none."""
+    random crop; ``sacfae.replay.RandomShift``); not in the paper; 0 = none. 1 and 2 in the laptop
+    preset, screened on training seeds 5 and 7, flew medium no higher (BENCHMARKS.md)."""
 
     def __post_init__(self):
         _positive_ints(self, "capacity")
